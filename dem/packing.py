@@ -22,7 +22,7 @@ Volume fraction:
 * ``phi_f_surface``: the same with ``h`` = the mean top-surface height over
   a lateral grid of D x D columns;
 * ``phi_bulk``: the solid fraction measured on a regular grid of points
-  (spacing D/4) in the slab ``h/4 <= z < 3h/4``, away from floor and surface.
+  (spacing 0.4 D) in the slab ``h/4 <= z < 3h/4``, away from floor and surface.
 """
 from __future__ import annotations
 
@@ -91,7 +91,7 @@ class Packing(Compute):
         block: int = 50,
         tol: float = 0.01,
         max_sweeps: int = 200_000,
-        skin: float = 0.6,
+        skin: float = 1.0,
         chunk_len: float = 2.0,
     ):
         D = shape.D
@@ -159,7 +159,8 @@ class Packing(Compute):
         shape = self.shape
         D = shape.D
         body, ch_seg, ch_t0, ch_t1, ch_half = self._chunks()
-        grid = self._grid()
+        grid = self._grid()  # Verlet-list cells: a chunk pair within D + skin
+        grid_insert = self._grid(self.chunk_len + D)  # insertion: within D
         nmax = int(self.lx * self.ly * self.height / shape.volume) + 2
         if self.n_cap is not None:
             nmax = min(nmax, self.n_cap)
@@ -167,7 +168,7 @@ class Packing(Compute):
         pos = np.zeros((nmax, 3))
         quat = np.zeros((nmax, 4))
         seg = np.zeros((nmax, ns, 2, 3))
-        head = np.empty(int(grid[6] * grid[7] * grid[8]), np.int64)
+        head = np.empty(int(grid_insert[6] * grid_insert[7] * grid_insert[8]), np.int64)
         nxt = np.empty(nmax * nch, np.int64)
         cen = np.empty((nmax * nch, 3))
         state = seed_state(seed, *key)
@@ -175,7 +176,7 @@ class Packing(Compute):
 
         t0 = time.perf_counter()
         n, attempts = _k._insert(
-            body, ch_seg, ch_t0, ch_t1, ch_half, D, grid, self.periodic, self.max_fail, cap,
+            body, ch_seg, ch_t0, ch_t1, ch_half, D, grid_insert, self.periodic, self.max_fail, cap,
             pos, quat, seg, head, nxt, cen, state,
         )
         t1 = time.perf_counter()
@@ -202,7 +203,7 @@ class Packing(Compute):
         area = self.lx * self.ly
         inside, total = _k._solid_fraction_grid(
             seg, n, ch_seg, ch_t0, ch_t1, self._grid(0.5 * (self.chunk_len + D)), self.periodic, D,
-            0.25 * h_com, 0.75 * h_com, 0.25 * D,
+            0.25 * h_com, 0.75 * h_com, 0.4 * D,
         )
         t3 = time.perf_counter()
         self._results = {

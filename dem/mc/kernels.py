@@ -194,7 +194,15 @@ def segment_crosses_rectangle(a, b, o, e1, e2):
 
 @njit(inline="always")
 def _min_image(d, L):
-    """Minimum-image component for period L (L <= 0 means not periodic)."""
+    """Minimum-image component for period L (L <= 0 means not periodic).
+
+    Subtracts whole periods with comparisons rather than a division: the
+    arguments are differences of nearby, wrapped coordinates (|d| < 2L).
+    """
     if L > 0.0:
-        d -= L * np.floor(d / L + 0.5)
+        h = 0.5 * L
+        while d > h:
+            d -= L
+        while d < -h:
+            d += L
     return d

@@ -423,6 +423,10 @@ def _settle(
             rmax = max(rmax, np.sqrt(body[s, e, 0] ** 2 + body[s, e, 1] ** 2 + body[s, e, 2] ** 2))
     reach = step + max_angle * rmax
     limit2 = (0.5 * skin - reach) ** 2
+    half = np.empty(ns)
+    for s in range(ns):
+        half[s] = 0.5 * np.sqrt((body[s, 1, 0] - body[s, 0, 0]) ** 2 + (body[s, 1, 1] - body[s, 0, 1]) ** 2
+                                + (body[s, 1, 2] - body[s, 0, 2]) ** 2)
     trial = np.empty((ns, 2, 3))
     newq = np.empty(4)
     newp = np.empty(3)
@@ -478,20 +482,28 @@ def _settle(
                     a = i * ns + s
                     px, py, pz = trial[s, 0, 0], trial[s, 0, 1], trial[s, 0, 2]
                     qx, qy, qz = trial[s, 1, 0], trial[s, 1, 1], trial[s, 1, 2]
-                    mx, my = 0.5 * (px + qx), 0.5 * (py + qy)
+                    mx, my, mz = 0.5 * (px + qx), 0.5 * (py + qy), 0.5 * (pz + qz)
+                    hs = half[s] + D
                     for jj in range(nb_cnt[a]):
                         b = nb[a, jj]
                         pq = b // ns
                         t = b - pq * ns
-                        ux, uy = seg[pq, t, 0, 0], seg[pq, t, 0, 1]
-                        vx, vy = seg[pq, t, 1, 0], seg[pq, t, 1, 1]
+                        ux, uy, uz = seg[pq, t, 0, 0], seg[pq, t, 0, 1], seg[pq, t, 0, 2]
+                        vx, vy, vz = seg[pq, t, 1, 0], seg[pq, t, 1, 1], seg[pq, t, 1, 2]
                         cx = 0.5 * (ux + vx) - mx
                         cy = 0.5 * (uy + vy) - my
+                        cz = 0.5 * (uz + vz) - mz
                         ox = _min_image(cx, Lx) - cx
                         oy = _min_image(cy, Ly) - cy
-                        if _seg_dist2(px, py, pz, qx, qy, qz, ux + ox, uy + oy, seg[pq, t, 0, 2],
-                                      vx + ox, vy + oy, seg[pq, t, 1, 2]) < D2:
+                        reach_ab = hs + half[t]
+                        if (cx + ox) ** 2 + (cy + oy) ** 2 + cz * cz >= reach_ab * reach_ab:
+                            continue
+                        if _seg_dist2(px, py, pz, qx, qy, qz, ux + ox, uy + oy, uz, vx + ox, vy + oy, vz) < D2:
                             ok = False
+                            # move the blocking neighbour to the front: it is
+                            # the likeliest to block this segment's next trial
+                            nb[a, jj] = nb[a, 0]
+                            nb[a, 0] = b
                             break
                     if not ok:
                         break

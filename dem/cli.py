@@ -1,0 +1,183 @@
+"""The ``dem`` command line.
+
+    dem mc excluded-volume --lw X [--samples N] [--seed S] [--W 14] [--D 1]
+    dem mc pack --lw X [--seed S] [--height H] [--particles N] [--walls] --out DIR
+    dem mc sweep --lw 0:1.3:0.036 [--replicas K] [--jobs J] --out DIR
+
+Bad input gets a one-line error naming the parameter, and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from . import __version__
+from .errors import DemError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message and exit status 2."""
+
+    def error(self, message):  # noqa: D401
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _add_shape(p):
+    p.add_argument("--lw", type=float, required=True, help="arm length over backbone width l/w, in [0, 1.3]")
+    p.add_argument("--D", type=float, default=1.0, help="rod diameter (the length unit; default 1)")
+    p.add_argument("--W", type=float, default=14.0, help="backbone length between arm centre lines (default 14 D)")
+
+
+def _add_packing(p):
+    g = p.add_argument_group("packing algorithm (defaults: the paper's, as written)")
+    g.add_argument("--height", type=float, default=None, help="insertion box height (default 52 D)")
+    g.add_argument("--lx", type=float, default=None, help="box side along x (default 52 D)")
+    g.add_argument("--ly", type=float, default=None, help="box side along y (default 52 D)")
+    g.add_argument("--walls", action="store_true", help="hard lateral walls instead of periodic boundaries")
+    g.add_argument("--max-fail", type=int, default=10_000, help="consecutive failed insertions ending step (i)")
+    g.add_argument("--rotate", type=float, default=0.0,
+                   help="variant: max rotation per move in radians (default 0: translations only)")
+    g.add_argument("--block", type=int, default=50, help="steady state: block length in sweeps (default 50)")
+    g.add_argument("--tol", type=float, default=0.01,
+                   help="steady state: largest drop of the block-mean COM height, in D (default 0.01)")
+    g.add_argument("--max-sweeps", type=int, default=200_000, help="hard limit on step (ii) sweeps")
+    g.add_argument("--skin", type=float, default=None, help="neighbour-list skin in D (speed only; default 1, "
+                                                             "or 1 + 2*rotate*R when rotating)")
+
+
+def _packing_options(args) -> dict:
+    opts = {
+        "lx": args.lx, "ly": args.ly, "height": args.height, "periodic": not args.walls,
+        "max_fail": args.max_fail, "rotate": args.rotate, "block": args.block, "tol": args.tol,
+        "max_sweeps": args.max_sweeps,
+    }
+    if args.skin is not None:
+        opts["skin"] = args.skin
+    elif args.rotate > 0:
+        opts["skin"] = 1.0 + 2.0 * args.rotate * 12.0  # comfortably above the largest end-point move
+    return {k: v for k, v in opts.items() if v is not None}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="dem", description="Entangled granular media: Monte Carlo packings of u-particles.")
+    parser.add_argument("--version", action="version", version=f"dem {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    mc = sub.add_parser("mc", help="Monte Carlo study of u-particles")
+    mcs = mc.add_subparsers(dest="mc_command", required=True, parser_class=_Parser)
+
+    ev = mcs.add_parser("excluded-volume", help="Monte Carlo excluded volume; prints one JSON object")
+    _add_shape(ev)
+    ev.add_argument("--samples", type=int, default=2_000_000, help="random pairs to test (default 2e6)")
+    ev.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+    pk = mcs.add_parser("pack", help="one packing by the paper's two-step algorithm, with entanglements")
+    _add_shape(pk)
+    pk.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    pk.add_argument("--particles", type=int, default=None, help="cap on the number of particles (default: saturate)")
+    pk.add_argument("--out", required=True, help="output directory")
+    _add_packing(pk)
+
+    sw = mcs.add_parser("sweep", help="excluded volume, packings and theory fits over a range of l/w")
+    sw.add_argument("--lw", default="0:1.3:0.036", help="START:STOP:STEP or a comma list (default 0:1.3:0.036)")
+    sw.add_argument("--D", type=float, default=1.0, help="rod diameter (default 1)")
+    sw.add_argument("--W", type=float, default=14.0, help="backbone length (default 14 D)")
+    sw.add_argument("--replicas", type=int, default=3, help="packings per l/w (default 3)")
+    sw.add_argument("--samples", type=int, default=2_000_000, help="excluded-volume samples per l/w (default 2e6)")
+    sw.add_argument("--seed", type=int, default=0, help="random seed of the whole sweep (default 0)")
+    sw.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    sw.add_argument("--particles", type=int, default=None, help="cap on particles per packing")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.add_argument("--out", required=True, help="output directory (resumable)")
+    _add_packing(sw)
+    return parser
+
+
+def _cmd_excluded_volume(args) -> int:
+    from .excluded_volume import ExcludedVolume, warm_up
+    from .geometry import u_particle
+
+    shape = u_particle(args.lw, args.D, args.W)
+    compile_s = warm_up()
+    ev = ExcludedVolume(shape).compute(samples=args.samples, seed=args.seed)
+    print(json.dumps({
+        "lw": args.lw, "D": args.D, "W": args.W, "L": shape.params["l"], "v_p": shape.volume,
+        "v_e": ev.v_e, "v_e_stderr": ev.v_e_stderr, "samples": ev.samples, "seconds": ev.seconds,
+        "compile_seconds": compile_s, "seed": args.seed, "version": __version__,
+    }))
+    return 0
+
+
+def _cmd_pack(args) -> int:
+    from . import io
+    from .geometry import u_particle
+    from .packing import Packing
+    from .study import pack_study, write_pack
+
+    shape = u_particle(args.lw, args.D, args.W)
+    opts = _packing_options(args)
+    if args.particles is not None:
+        opts["n_cap"] = args.particles
+    Packing(shape, **opts)  # validate everything before touching the disk
+    out = io.ensure_writable_dir(args.out)
+    t0 = time.perf_counter()
+    res = pack_study(shape, seed=args.seed, **opts)
+    res["summary"]["compile_seconds"] = max(0.0, time.perf_counter() - t0 - res["summary"]["seconds"])
+    write_pack(out, res)
+    s = res["summary"]
+    print(f"{s['n_particles']} particles, phi_f = {s['phi_f']:.4f}, phi_bulk = {s['phi_bulk']:.4f}, "
+          f"<N> = {s['N_mean']:.3f}; {s['trial_moves']} trial moves in {s['seconds']:.2f} s -> {out}")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .packing import Packing
+    from .geometry import u_particle
+    from .sweep import SweepSpec, parse_lw, run_sweep
+
+    lws = parse_lw(args.lw)
+    opts = _packing_options(args)
+    if args.particles is not None:
+        opts["n_cap"] = args.particles
+    for lw in lws:  # validate every point before starting
+        Packing(u_particle(lw, args.D, args.W), **opts)
+    if args.jobs is not None and args.jobs < 1:
+        raise DemError(f"jobs must be an integer >= 1, got {args.jobs}")
+    spec = SweepSpec(lws=lws, replicas=args.replicas, samples=args.samples, seed=args.seed, D=args.D, W=args.W,
+                     packing=opts)
+    res = run_sweep(spec, args.out, jobs=args.jobs, progress=not args.no_progress)
+    f = res["fits"]
+    parts = []
+    if "C" in f:
+        parts.append(f"C = {f['C']['value']:.3f} [{f['C']['ci_low']:.3f}, {f['C']['ci_high']:.3f}] (paper 8.74 ± 0.04)")
+    if "alpha" in f:
+        parts.append(f"alpha = {f['alpha']['value']:.3f} [{f['alpha']['ci_low']:.3f}, {f['alpha']['ci_high']:.3f}]"
+                     " (paper 2.648 ± 0.108)")
+    for k in ("peak_lw_theory", "peak_lw_measured"):
+        if k in f and f[k]["value"] is not None:
+            se = f[k]["stderr"]
+            parts.append(f"{k} = {f[k]['value']:.3f}" + (f" ± {se:.3f}" if se is not None else "") + " (paper 0.340 ± 0.015)")
+    t = res["timing"]
+    print("\n".join(parts + [f"{t['tasks_run']} tasks run, {t['tasks_reused']} reused, "
+                             f"{t['wall_seconds']:.1f} s on {t['jobs']} workers -> {args.out}"]))
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "mc":
+            return {"excluded-volume": _cmd_excluded_volume, "pack": _cmd_pack, "sweep": _cmd_sweep}[args.mc_command](args)
+    except DemError as exc:
+        print(f"dem: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("dem: interrupted; finished results are kept, rerun to resume", file=sys.stderr)
+        return 130
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,110 @@
+"""Atomic output: everything is written to a temporary name, then renamed.
+
+A reader therefore sees either the old file or the complete new one, never a
+half-written file, even if the writer is killed.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import tempfile
+from pathlib import Path
+
+from .errors import OutputError
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def ensure_writable_dir(path, option: str = "--out") -> Path:
+    """Create ``path`` if needed and check that files can be written in it."""
+    path = Path(path)
+    try:
+        if path.exists() and not path.is_dir():
+            raise OutputError(f"{option}: {path} exists and is not a directory")
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OutputError:
+        raise
+    except OSError as exc:
+        raise OutputError(f"{option}: cannot write to {path}: {exc.strerror or exc}") from None
+    return path
+
+
+def _atomic(path: Path, write) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix + ".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.chmod(tmp, 0o666 & ~_UMASK)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_text(path, text: str) -> None:
+    def w(tmp):
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    _atomic(Path(path), w)
+
+
+def write_json(path, obj) -> None:
+    write_text(path, json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def write_csv(path, frame) -> None:
+    """Write a pandas DataFrame (floats round-trip exactly: 17 significant digits; no index)."""
+    _atomic(Path(path), lambda tmp: frame.to_csv(tmp, index=False, float_format="%.17g"))
+
+
+def write_with(path, writer) -> None:
+    """Atomically write ``path`` with ``writer(tmp_path)`` (the tmp keeps the suffix)."""
+    _atomic(Path(path), writer)
+
+
+def read_json(path):
+    with open(path, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+def provenance() -> dict:
+    """Versions of the software that produced a result."""
+    import numba
+    import numpy
+    import scipy
+
+    from . import __version__
+
+    return {
+        "dem": __version__,
+        "python": sys.version.split()[0],
+        "numpy": numpy.__version__,
+        "numba": numba.__version__,
+        "scipy": scipy.__version__,
+        "platform": platform.platform(),
+    }

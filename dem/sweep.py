@@ -1,0 +1,307 @@
+"""The Monte Carlo study over l/w: excluded volume, packings, entanglement, theory fits.
+
+Every (l/w, replica) packing and every l/w excluded-volume estimate is one
+task whose result is written atomically to ``OUT/points/``, tagged with the
+parameters that produced it.  A rerun reuses each point whose recorded
+parameters match and computes only the rest, so an interrupted sweep resumes
+where it stopped.  Tasks run in parallel worker processes.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import io, theory
+from .errors import InputError
+from .geometry import LW_RANGE, u_particle
+
+
+def parse_lw(text: str) -> list[float]:
+    """``start:stop:step`` (stop included when on the grid) or ``a,b,c``."""
+    try:
+        if ":" in text:
+            parts = [float(p) for p in text.split(":")]
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, step = parts
+            if not (step > 0 and stop >= start):
+                raise ValueError
+            count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            values = [round(start + k * step, 10) for k in range(count)]
+        else:
+            values = [float(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise InputError(f"lw must be START:STOP:STEP with STEP > 0 or a comma list, got {text!r}") from None
+    lo, hi = LW_RANGE
+    if not values or any(not (math.isfinite(v) and lo <= v <= hi) for v in values):
+        raise InputError(f"lw values must be in [{lo:g}, {hi:g}], got {text!r}")
+    return values
+
+
+def lw_key(lw: float) -> int:
+    """Integer key of an l/w value, for file names and random streams."""
+    return int(round(lw * 1_000_000))
+
+
+@dataclass
+class SweepSpec:
+    """What a sweep computes.  Lengths in units of D."""
+
+    lws: list[float]
+    replicas: int = 3
+    samples: int = 2_000_000
+    seed: int = 0
+    D: float = 1.0
+    W: float = 14.0
+    packing: dict = field(default_factory=dict)
+
+    def validate(self) -> None:
+        for lw in self.lws:
+            u_particle(lw, self.D, self.W)  # raises InputError with the parameter's name
+        if self.replicas < 1:
+            raise InputError(f"replicas must be an integer >= 1, got {self.replicas}")
+        if self.samples < 1:
+            raise InputError(f"samples must be an integer >= 1, got {self.samples}")
+
+
+# ----------------------------------------------------------------- tasks
+def _ev_task(lw: float, spec: dict, path: str) -> dict:
+    from .excluded_volume import ExcludedVolume
+
+    shape = u_particle(lw, spec["D"], spec["W"])
+    ev = ExcludedVolume(shape).compute(samples=spec["samples"], seed=spec["seed"], key=(lw_key(lw), 0))
+    record = {
+        "kind": "excluded_volume", "lw": lw, "params": _ev_params(lw, spec),
+        "v_p": shape.volume, "v_e": ev.v_e, "v_e_stderr": ev.v_e_stderr, "samples": ev.samples,
+        "seconds": ev.seconds,
+    }
+    io.write_json(path, record)
+    return record
+
+
+def _pack_task(lw: float, replica: int, spec: dict, path: str) -> dict:
+    from .study import pack_study
+
+    shape = u_particle(lw, spec["D"], spec["W"])
+    res = pack_study(shape, seed=spec["seed"], key=(lw_key(lw), 1, replica), **spec["packing"])
+    s = res["summary"]
+    record = {"kind": "packing", "lw": lw, "replica": replica, "params": _pack_params(lw, replica, spec)}
+    record.update({k: s[k] for k in (
+        "n_particles", "phi_f", "phi_f_surface", "phi_bulk", "pile_height", "N_mean", "N_sym_mean",
+        "N_hist", "trial_moves", "accepted_moves", "converged", "sweeps", "seconds", "v_p")})
+    io.write_json(path, record)
+    return record
+
+
+def _ev_params(lw, spec):
+    return {"lw": lw, "D": spec["D"], "W": spec["W"], "samples": spec["samples"], "seed": spec["seed"]}
+
+
+def _pack_params(lw, replica, spec):
+    return {"lw": lw, "replica": replica, "D": spec["D"], "W": spec["W"], "seed": spec["seed"],
+            "packing": spec["packing"]}
+
+
+def _load_if_valid(path: Path, params: dict):
+    try:
+        record = io.read_json(path)
+    except (OSError, ValueError):
+        return None
+    return record if record.get("params") == params else None
+
+
+# ----------------------------------------------------------------- driver
+def run_sweep(spec: SweepSpec, out, jobs: int | None = None, progress: bool = True) -> dict:
+    """Run (or resume) the sweep into ``out``; returns the aggregated results."""
+    spec.validate()
+    out = io.ensure_writable_dir(out)
+    points = io.ensure_writable_dir(out / "points")
+    jobs = max(1, int(jobs or os.cpu_count() or 1))
+    sd = asdict(spec)
+    sd["packing"] = dict(spec.packing)
+    # a JSON round trip normalises the parameters (tuples, numpy scalars)
+    sd = json.loads(json.dumps(sd, default=io._json_default))
+
+    tasks, done = [], []
+    for lw in spec.lws:
+        path = points / f"ev_{lw_key(lw):07d}.json"
+        rec = _load_if_valid(path, _ev_params(lw, sd))
+        (done.append(rec) if rec else tasks.append(("ev", lw, None, str(path))))
+        for r in range(spec.replicas):
+            path = points / f"pack_{lw_key(lw):07d}_r{r}.json"
+            rec = _load_if_valid(path, _pack_params(lw, r, sd))
+            (done.append(rec) if rec else tasks.append(("pack", lw, r, str(path))))
+    # biggest jobs first: small l/w packings hold the most particles
+    tasks.sort(key=lambda t: (t[0] != "pack", t[1]))
+    t0 = time.perf_counter()
+    if tasks:
+        done += _execute(tasks, sd, jobs, progress, reused=len(done))
+    wall = time.perf_counter() - t0
+    results = aggregate(done, spec)
+    results["timing"] = {"tasks_run": len(tasks), "tasks_reused": len(done) - len(tasks), "wall_seconds": wall,
+                         "jobs": jobs}
+    write_results(out, results, sd)
+    return results
+
+
+def _execute(tasks, sd, jobs, progress, reused):
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(tasks) + reused, initial=reused, desc="mc sweep", unit="task", disable=not progress,
+               dynamic_ncols=True)
+    out = []
+    if jobs == 1:
+        for kind, lw, r, path in tasks:
+            out.append(_ev_task(lw, sd, path) if kind == "ev" else _pack_task(lw, r, sd, path))
+            bar.update()
+        bar.close()
+        return out
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        pending = {
+            (pool.submit(_ev_task, lw, sd, path) if kind == "ev" else pool.submit(_pack_task, lw, r, sd, path))
+            for kind, lw, r, path in tasks
+        }
+        try:
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    out.append(f.result())
+                    bar.update()
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+        finally:
+            bar.close()
+    return out
+
+
+# -------------------------------------------------------------- analysis
+def aggregate(records: list[dict], spec: SweepSpec, bootstrap: int = 400) -> dict:
+    """Per-l/w table, P(N), theory fits (C, alpha, peak) with intervals."""
+    from postprocess import fits
+
+    ev = {r["lw"]: r for r in records if r["kind"] == "excluded_volume"}
+    packs = [r for r in records if r["kind"] == "packing"]
+    D, W = spec.D, spec.W
+    rows = []
+    hists = {}
+    for lw in sorted(ev):
+        reps = sorted((p for p in packs if p["lw"] == lw), key=lambda p: p["replica"])
+        phi = np.array([p["phi_f"] for p in reps])
+        bulk = np.array([p["phi_bulk"] for p in reps])
+        N = np.array([p["N_mean"] for p in reps])
+        Nsym = np.array([p["N_sym_mean"] for p in reps])
+        nump = np.array([p["n_particles"] for p in reps])
+        e = ev[lw]
+        v_p, v_e = e["v_p"], e["v_e"]
+        h: dict[int, int] = {}
+        for p in reps:
+            for k, c in p["N_hist"].items():
+                h[int(k)] = h.get(int(k), 0) + c
+        hists[lw] = h
+        sd = (lambda a: float(a.std(ddof=1)) if len(a) > 1 else float("nan"))
+        rows.append({
+            "lw": lw, "l": lw * W, "v_p": v_p, "v_e": v_e, "v_e_stderr": e["v_e_stderr"],
+            "replicas": len(reps), "n_particles_mean": float(nump.mean()),
+            "phi_f_mean": float(phi.mean()), "phi_f_sd": sd(phi),
+            "phi_bulk_mean": float(bulk.mean()), "phi_bulk_sd": sd(bulk),
+            "N_mean": float(N.mean()), "N_sd": sd(N), "N_sym_mean": float(Nsym.mean()),
+            "rho": float(phi.mean()) / v_p, "rho_ent": float((N * phi).mean()) / v_p,
+            "X": float(theory.entanglement_factor(v_p, v_e, lw * W, W, D)),
+            "converged_fraction": float(np.mean([p["converged"] for p in reps])),
+        })
+    table = pd.DataFrame(rows)
+    fitted: dict = {}
+    if len(table) >= 2:
+        xs, ys, xn, yn = [], [], [], []
+        for p in packs:
+            if p["lw"] in ev:
+                e = ev[p["lw"]]
+                xs.append(e["v_p"] / e["v_e"])
+                ys.append(p["phi_f"])
+                X = float(theory.entanglement_factor(e["v_p"], e["v_e"], p["lw"] * W, W, D))
+                if X > 0:
+                    xn.append(X)
+                    yn.append(p["N_mean"])
+        C = fits.fit_proportional(xs, ys)
+        fitted["C"] = C.as_dict()
+        C_bulk = fits.fit_proportional(xs, [p["phi_bulk"] for p in packs if p["lw"] in ev])
+        fitted["C_bulk"] = C_bulk.as_dict()
+        if len(xn) >= 2:
+            k = fits.fit_proportional(xn, yn)
+            alpha = fits.reciprocal_scale(C, k)
+            fitted["alpha"] = alpha.as_dict()
+            table["N_theory"] = theory.mean_entanglements(C.value, alpha.value, table.v_p, table.v_e, table.l, W, D)
+            table["rho_ent_theory"] = theory.entanglement_density(
+                C.value, alpha.value, table.v_p, table.v_e, table.l, W, D)
+        table["phi_theory"] = theory.packing_fraction(C.value, table.v_p, table.v_e)
+        table["rho_theory"] = theory.number_density(C.value, table.v_e)
+        fitted.update(_peaks(table, packs, W, D, bootstrap, spec.seed))
+    return {"table": table, "hist": hists, "fits": fitted}
+
+
+def _peaks(table, packs, W, D, bootstrap, seed):
+    """Peak l/w of rho_ent: of the theory curve (v_e smoothed by a cubic) and of the data."""
+    from postprocess import fits
+
+    rng = np.random.default_rng(seed)
+    out = {}
+    lw, v_e, se, v_p = (table[c].to_numpy() for c in ("lw", "v_e", "v_e_stderr", "v_p"))
+    if len(lw) >= 5:
+        grid = np.linspace(lw.min(), lw.max(), 2001)
+        vp_grid = np.interp(grid, lw, v_p)  # v_p is exactly linear in l for l >= D/2
+
+        def theory_peak(v):
+            coef = fits.smooth_polynomial(lw, v, se, degree=3)
+            ve = np.polyval(coef, grid)
+            shape = vp_grid * theory.convex_area(grid * W, W, D) / ve**2
+            return float(grid[np.argmax(shape)])
+
+        best = theory_peak(v_e)
+        boots = [theory_peak(v_e + se * rng.standard_normal(len(se))) for _ in range(bootstrap)]
+        out["peak_lw_theory"] = {"value": best, "stderr": float(np.std(boots, ddof=1)),
+                                 "method": "argmax of v_p (l-D)(w-2D)/v_e^2 with v_e smoothed by a cubic; "
+                                           "stderr by parametric bootstrap of v_e"}
+    by_lw = {}
+    for p in packs:
+        by_lw.setdefault(p["lw"], []).append(p["N_mean"] * p["phi_f"] / p["v_p"])
+    lws = np.array(sorted(by_lw))
+    if len(lws) >= 3:
+        data = [np.array(by_lw[v]) for v in lws]
+        best = fits.peak_location(lws, [d.mean() for d in data])
+        boots = []
+        for _ in range(bootstrap):
+            means = [rng.choice(d, size=len(d), replace=True).mean() for d in data]
+            boots.append(fits.peak_location(lws, means))
+        boots = np.array(boots)
+        boots = boots[np.isfinite(boots)]
+        out["peak_lw_measured"] = {"value": best, "stderr": float(np.std(boots, ddof=1)) if len(boots) > 1 else None,
+                                   "method": "vertex of a parabola through the maximum of the measured rho_ent and "
+                                             "two neighbours each side; stderr by bootstrap over replicas"}
+    return out
+
+
+def write_results(out: Path, results: dict, spec: dict) -> None:
+    """table.csv, pn.csv, fits.json and the figures."""
+    from postprocess import figures
+
+    table = results["table"]
+    io.write_csv(out / "table.csv", table)
+    hist_rows = [{"lw": lw, "N": n, "count": c} for lw, h in results["hist"].items() for n, c in sorted(h.items())]
+    io.write_csv(out / "pn.csv", pd.DataFrame(hist_rows, columns=["lw", "N", "count"]))
+    paper = {k: {"value": v[0], "uncertainty": v[1]} for k, v in theory.PAPER.items()}
+    io.write_json(out / "fits.json", {"fits": results["fits"], "paper": paper, "spec": spec,
+                                      "software": io.provenance()})
+    if len(table) >= 2:
+        figures.sweep_figures(out, table, results["hist"], results["fits"], spec)

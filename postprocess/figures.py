@@ -1,0 +1,120 @@
+"""Figures of the Monte Carlo sweep (the paper's Fig. 2b and inset, Fig. 5a-c)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dem import io, theory
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    io.write_with(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png", metadata={"Software": None}))
+    fig.clf()
+
+
+def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[Path]:
+    """Write the five PNGs into ``out``; returns their paths."""
+    plt = _plt()
+    out = Path(out)
+    W, D = spec["W"], spec["D"]
+    lw = table.lw.to_numpy()
+    paths = []
+    paper = theory.PAPER
+
+    # Fig. 2b inset: excluded volume
+    fig, ax = plt.subplots(figsize=(4.5, 3.5))
+    ax.errorbar(lw, table.v_e, yerr=2 * table.v_e_stderr, fmt="o", ms=4, mfc="white", label="Monte Carlo (±2 se)")
+    ax.set_xlabel("l/w")
+    ax.set_ylabel(r"$v_e$ / $D^3$")
+    ax.set_title("Excluded volume (Fig. 2b inset)")
+    ax.legend(frameon=False)
+    fig.tight_layout()
+    paths.append(out / "fig2b_inset_excluded_volume.png")
+    _save(fig, paths[-1])
+
+    # Fig. 2b: packing fraction and the random contact model
+    fig, ax = plt.subplots(figsize=(4.5, 3.5))
+    ax.errorbar(lw, table.phi_f_mean, yerr=table.phi_f_sd, fmt="o", ms=4, mfc="white", label=r"$\phi_f$ (pile height)")
+    ax.errorbar(lw, table.phi_bulk_mean, yerr=table.phi_bulk_sd, fmt="s", ms=3, alpha=0.6, label=r"$\phi$ bulk slab")
+    if "C" in fits:
+        C = fits["C"]["value"]
+        ax.plot(lw, C * table.v_p / table.v_e, "k-", label=f"RCM, C = {C:.2f} ± {fits['C']['ci_high'] - C:.2f}")
+        ax.plot(lw, paper["C"][0] * table.v_p / table.v_e, "k:", label=f"RCM, paper C = {paper['C'][0]}")
+    ax.set_xlabel("l/w")
+    ax.set_ylabel(r"$\phi_f$")
+    ax.set_title("Final packing fraction (Fig. 2b)")
+    ax.legend(frameon=False, fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "fig2b_packing_fraction.png")
+    _save(fig, paths[-1])
+
+    # Fig. 5a: P(N), shifted vertically
+    fig, ax = plt.subplots(figsize=(4.5, 6))
+    keys = sorted(hist)
+    for k, v in enumerate(keys):
+        h = hist[v]
+        n = np.arange(0, max(h) + 1) if h else np.arange(1)
+        c = np.array([h.get(int(i), 0) for i in n], float)
+        p = c / c.sum() if c.sum() else c
+        off = (len(keys) - 1 - k) * 0.5
+        ax.plot(n, p + off, "-", lw=1)
+        ax.text(n[-1] + 0.3, off, f"{v:.3g}", fontsize=6, va="bottom")
+    ax.set_xlabel("N")
+    ax.set_ylabel("P(N) (shifted; l/w increases downward)")
+    ax.set_title("Entanglement number (Fig. 5a)")
+    fig.tight_layout()
+    paths.append(out / "fig5a_PN.png")
+    _save(fig, paths[-1])
+
+    # Fig. 5b: <N> and rho with the theory
+    fig, ax = plt.subplots(figsize=(4.5, 3.5))
+    ax.errorbar(lw, table.N_mean, yerr=table.N_sd, fmt="o", ms=4, mfc="white", color="C0", label=r"$\langle N\rangle$")
+    if "N_theory" in table:
+        a = fits["alpha"]
+        ax.plot(lw, table.N_theory, "-", color="C0", label=fr"theory, $\alpha$ = {a['value']:.2f} ± {a['ci_high'] - a['value']:.2f}")
+    ax.set_xlabel("l/w")
+    ax.set_ylabel(r"$\langle N\rangle$", color="C0")
+    ax2 = ax.twinx()
+    ax2.plot(lw, table.rho, "s", ms=3, color="C3", mfc="white", label=r"$\rho$ measured")
+    if "rho_theory" in table:
+        ax2.plot(lw, table.rho_theory, "-", color="C3", label=r"$\rho = C/v_e$")
+    ax2.set_ylabel(r"$\rho$ / $D^{-3}$", color="C3")
+    ax.legend(frameon=False, fontsize=8, loc="upper left")
+    ax2.legend(frameon=False, fontsize=8, loc="center right")
+    ax.set_title("Entanglements and number density (Fig. 5b)")
+    fig.tight_layout()
+    paths.append(out / "fig5b_N_rho.png")
+    _save(fig, paths[-1])
+
+    # Fig. 5c: entanglement density and its peak
+    fig, ax = plt.subplots(figsize=(4.5, 3.5))
+    ax.plot(lw, table.rho_ent, "o", ms=4, mfc="white", label=r"$\rho_{ent}$ measured")
+    if "rho_ent_theory" in table:
+        ax.plot(lw, table.rho_ent_theory, "k-", label="theory")
+    pk = fits.get("peak_lw_theory")
+    if pk:
+        ax.axvline(pk["value"], color="k", ls="--", lw=1, label=f"theory peak {pk['value']:.3f}")
+    pm = fits.get("peak_lw_measured")
+    if pm and np.isfinite(pm["value"]):
+        ax.axvline(pm["value"], color="C0", ls="--", lw=1, label=f"measured peak {pm['value']:.3f}")
+    p0, dp = paper["peak_lw_experiment"]
+    ax.axvspan(p0 - dp, p0 + dp, color="0.85", zorder=0, label=r"experiment max $\Delta$")
+    ax.set_xlabel("l/w")
+    ax.set_ylabel(r"$\rho_{ent}$ / $D^{-3}$")
+    ax.set_title("Entanglement density (Fig. 5c)")
+    ax.legend(frameon=False, fontsize=7)
+    fig.tight_layout()
+    paths.append(out / "fig5c_rho_ent.png")
+    _save(fig, paths[-1])
+    plt.close("all")
+    return paths
