@@ -36,13 +36,22 @@ class ExcludedVolume(Compute):
     def __init__(self, shape: Shape):
         self.shape = shape
 
-    def compute(self, samples: int = 2_000_000, seed: int = 0, key: tuple[int, ...] = ()) -> "ExcludedVolume":
-        """Draw ``samples`` random pairs with the stream (seed, key)."""
+    def compute(self, samples: int = 2_000_000, seed: int = 0, key: tuple[int, ...] = (),
+                radius: float | None = None) -> "ExcludedVolume":
+        """Draw ``samples`` random pairs with the stream (seed, key).
+
+        ``radius`` of the sampling sphere defaults to the contact range
+        ``2 R_b + D``, the smallest that holds every overlap (a larger one
+        gives the same v_e with a larger error).
+        """
         if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
             raise InputError(f"samples must be an integer >= 1, got {samples!r}")
         shape = self.shape
         seg = shape.segments - shape.bounding_centre
-        radius = shape.contact_range
+        if radius is None:
+            radius = shape.contact_range
+        elif not (np.isfinite(radius) and radius >= shape.contact_range):
+            raise InputError(f"radius must be >= the contact range {shape.contact_range:.4g}, got {radius!r}")
         state = seed_state(seed, *key)
         t0 = time.perf_counter()
         hits = int(_overlap_hits(seg, seg, shape.D, radius, int(samples), state))

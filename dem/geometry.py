@@ -238,16 +238,22 @@ def union_volume_and_centroid(segments: np.ndarray, D: float) -> tuple[float, np
         V = pi r^2 sum(L_i) + 4/3 pi r^3 + sum_corners r^3 [2/3 theta - 4/3 tan(theta/2)]
 
     (the outer spherical lune minus the two inner wedges cut by the bisector
-    plane); the centroid is assembled from the same pieces.  Other planar
-    shapes (for example u-arms shorter than D/2) fall back to deterministic
-    adaptive quadrature of ``2 sqrt(r^2 - d(x, y)^2)`` over the shape plane.
+    plane); the centroid is assembled from the same pieces.  Other
+    chains with right-angle corners (for example u-arms shorter than D/2)
+    use inclusion-exclusion with exact slice integrals of each corner's
+    intersection (:func:`_right_angle_inclusion_exclusion`).
     """
     segments = np.asarray(segments, float)
     r = D / 2
+    if len(segments) == 1:  # a sphero-cylinder (or a sphere when L = 0)
+        L = float(np.linalg.norm(segments[0, 1] - segments[0, 0]))
+        return spherocylinder_volume(L, D), segments[0].mean(axis=0)
     chain = _chain_order(segments, 1e-9 * max(1.0, np.abs(segments).max()))
-    if chain is not None and _closed_form_valid(chain, r):
+    if chain is None:
+        raise NotImplementedError("exact volume: the segments must form one open chain")
+    if _closed_form_valid(chain, r):
         return _chain_closed_form(chain, r)
-    return _planar_quadrature(segments, r)
+    return _right_angle_inclusion_exclusion(chain, r)
 
 
 def _closed_form_valid(chain: np.ndarray, r: float) -> bool:
@@ -315,42 +321,93 @@ def _chain_closed_form(chain: np.ndarray, r: float) -> tuple[float, np.ndarray]:
     return V, (v[:, None] * c).sum(axis=0) / V
 
 
-def _planar_quadrature(segments: np.ndarray, r: float) -> tuple[float, np.ndarray]:
-    """Volume and centroid of a planar union by adaptive quadrature (tol ~1e-9)."""
+def _corner_intersection_slices(l: float, r: float):
+    """Volume and first moments of SC_arm ∩ SC_other at a right-angle corner.
+
+    Local frame: the corner at the origin, the arm from (0, 0, 0) to (0, l, 0),
+    the other segment along -x (at least r long).  Slicing perpendicular to y,
+    the arm's section is a disk of radius rho_a(y) about the y axis and the
+    other's a stadium of half width rho_b(y) = sqrt(r^2 - y^2) ending in a
+    half-disk at x = 0; their overlap has a closed-form area and x-moment, and
+    one adaptive quadrature in y gives (volume, x-moment, y-moment).
+    """
+    import warnings
+
     from scipy import integrate
 
-    pts = segments.reshape(-1, 3)
-    origin = pts[0]
-    rel = pts - origin
-    # orthonormal in-plane basis
-    _, s, vt = np.linalg.svd(rel - rel.mean(axis=0))
-    if len(s) > 2 and s[2] > 1e-9 * max(1.0, s[0]):
-        raise NotImplementedError("exact volume of non-planar shapes with non-local corners")
-    e1, e2 = vt[0], vt[1]
-    seg2 = np.stack([rel @ e1, rel @ e2], axis=1).reshape(-1, 2, 2)
+    def radii(y):
+        rb = math.sqrt(max(r * r - y * y, 0.0))
+        if y < 0:
+            ra = rb
+        elif y <= l:
+            ra = r
+        else:
+            ra = math.sqrt(max(r * r - (y - l) ** 2, 0.0))
+        return ra, rb
 
-    def dist2(x, y):
-        p = np.array([x, y])
-        best = np.inf
-        for a, b in seg2:
-            ab = b - a
-            t = np.clip((p - a) @ ab / max(ab @ ab, 1e-300), 0.0, 1.0)
-            q = a + t * ab - p
-            best = min(best, q @ q)
-        return best
+    def area_and_xmoment(y):
+        ra, rb = radii(y)
+        m = min(ra, rb)
+        area = 0.5 * math.pi * m * m  # x > 0: the two discs
+        mx = 2.0 / 3.0 * m**3
+        if rb >= ra:  # x < 0: the arm's half-disc inside the strip |z| < rb
+            area += 0.5 * math.pi * ra * ra
+            mx -= 2.0 / 3.0 * ra**3
+        else:
+            area += rb * math.sqrt(ra * ra - rb * rb) + ra * ra * math.asin(rb / ra)
+            mx -= ra * ra * rb - rb**3 / 3.0
+        return area, mx
 
-    def height(x, y):
-        h2 = r * r - dist2(x, y)
-        return 2.0 * math.sqrt(h2) if h2 > 0 else 0.0
+    breaks = sorted({-r, 0.0, min(l, r), r})
+    out = np.zeros(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", integrate.IntegrationWarning)
+        for a, b in zip(breaks[:-1], breaks[1:]):
+            if b <= a:
+                continue
+            opts = {"epsabs": 1e-14, "epsrel": 1e-12, "limit": 200}
+            out[0] += integrate.quad(lambda y: area_and_xmoment(y)[0], a, b, **opts)[0]
+            out[1] += integrate.quad(lambda y: area_and_xmoment(y)[1], a, b, **opts)[0]
+            out[2] += integrate.quad(lambda y: y * area_and_xmoment(y)[0], a, b, **opts)[0]
+    return out
 
-    xs, ys = seg2[..., 0], seg2[..., 1]
-    x0, x1 = xs.min() - r, xs.max() + r
-    y0, y1 = ys.min() - r, ys.max() + r
-    opts = {"epsabs": 1e-11, "epsrel": 1e-10, "limit": 200}
-    out = []
-    for weight in (lambda x, y: 1.0, lambda x, y: x, lambda x, y: y):
-        val = integrate.nquad(lambda x, y, w=weight: w(x, y) * height(x, y), [[x0, x1], [y0, y1]], opts=[opts, opts])[0]
-        out.append(val)
-    V = out[0]
-    centroid = origin + (out[1] / V) * e1 + (out[2] / V) * e2
-    return float(V), centroid
+
+def _right_angle_inclusion_exclusion(chain: np.ndarray, r: float) -> tuple[float, np.ndarray]:
+    """Union of a chain with right-angle corners by inclusion-exclusion.
+
+    Valid when non-adjacent sphero-cylinders are disjoint (so only adjacent
+    pairs intersect, and no three do); each pairwise intersection comes from
+    :func:`_corner_intersection_slices`, so segments may be shorter than r.
+    """
+    from .mc.kernels import segment_distance
+
+    d = np.diff(chain, axis=0)
+    L = np.linalg.norm(d, axis=1)
+    t = d / L[:, None]
+    n = len(L)
+    for i in range(n):
+        for j in range(i + 2, n):
+            if segment_distance(chain[i], chain[i + 1], chain[j], chain[j + 1]) < 2 * r:
+                raise NotImplementedError("exact volume: non-adjacent segments closer than D")
+    V = 0.0
+    M = np.zeros(3)
+    for i in range(n):
+        v = spherocylinder_volume(L[i], 2 * r)
+        V += v
+        M += v * 0.5 * (chain[i] + chain[i + 1])
+    for k in range(1, n):
+        t_in, t_out, B = t[k - 1], t[k], chain[k]
+        if abs(t_in @ t_out) > 1e-9:
+            raise NotImplementedError("exact volume: only right-angle corners are supported for short segments")
+        # the shorter of the two segments plays the arm; the other must reach r
+        if L[k] <= L[k - 1]:
+            arm_len, arm_dir, other_dir, other_len = L[k], t_out, -t_in, L[k - 1]
+        else:
+            arm_len, arm_dir, other_dir, other_len = L[k - 1], -t_in, t_out, L[k]
+        if other_len < r:
+            raise NotImplementedError("exact volume: two adjacent segments both shorter than D/2")
+        v, mx, my = _corner_intersection_slices(arm_len, r)
+        V -= v
+        # local x runs along -other_dir (the other segment lies along -x)
+        M -= v * B + mx * (-other_dir) + my * arm_dir
+    return V, M / V
