@@ -91,7 +91,27 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--out", required=True, help="output directory (resumable)")
     _add_packing(sw)
+    va = mcs.add_parser("variants", help="phi_f and <N> under each documented interpretation of the algorithm")
+    va.add_argument("--lw", default="0.144,0.34,0.72", help="l/w values (default 0.144,0.34,0.72)")
+    va.add_argument("--replicas", type=int, default=2, help="packings per variant and l/w (default 2)")
+    va.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    va.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    va.add_argument("--no-progress", action="store_true", help="no progress bar")
+    va.add_argument("--out", required=True, help="output directory (resumable)")
     return parser
+
+
+def _cmd_variants(args) -> int:
+    from .sweep import parse_lw
+    from .variants import run_variants
+
+    if args.replicas < 1:
+        raise DemError(f"replicas must be an integer >= 1, got {args.replicas}")
+    table = run_variants(args.out, parse_lw(args.lw), args.replicas, args.seed, args.jobs, not args.no_progress)
+    from .variants import markdown_table
+
+    print(markdown_table(table))
+    return 0
 
 
 def _cmd_excluded_volume(args) -> int:
@@ -169,7 +189,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.command == "mc":
-            return {"excluded-volume": _cmd_excluded_volume, "pack": _cmd_pack, "sweep": _cmd_sweep}[args.mc_command](args)
+            return {"excluded-volume": _cmd_excluded_volume, "pack": _cmd_pack, "sweep": _cmd_sweep,
+                    "variants": _cmd_variants}[args.mc_command](args)
     except DemError as exc:
         print(f"dem: error: {exc}", file=sys.stderr)
         return 2

@@ -73,13 +73,13 @@ class SweepSpec:
 
 
 # ----------------------------------------------------------------- tasks
-def _ev_task(lw: float, spec: dict, path: str) -> dict:
+def ev_task(lw: float, spec: dict, path: str) -> dict:
     from .excluded_volume import ExcludedVolume
 
     shape = u_particle(lw, spec["D"], spec["W"])
     ev = ExcludedVolume(shape).compute(samples=spec["samples"], seed=spec["seed"], key=(lw_key(lw), 0))
     record = {
-        "kind": "excluded_volume", "lw": lw, "params": _ev_params(lw, spec),
+        "kind": "excluded_volume", "lw": lw, "params": ev_params(lw, spec),
         "v_p": shape.volume, "v_e": ev.v_e, "v_e_stderr": ev.v_e_stderr, "samples": ev.samples,
         "seconds": ev.seconds,
     }
@@ -87,13 +87,13 @@ def _ev_task(lw: float, spec: dict, path: str) -> dict:
     return record
 
 
-def _pack_task(lw: float, replica: int, spec: dict, path: str) -> dict:
+def pack_task(lw: float, replica: int, spec: dict, path: str) -> dict:
     from .study import pack_study
 
     shape = u_particle(lw, spec["D"], spec["W"])
     res = pack_study(shape, seed=spec["seed"], key=(lw_key(lw), 1, replica), **spec["packing"])
     s = res["summary"]
-    record = {"kind": "packing", "lw": lw, "replica": replica, "params": _pack_params(lw, replica, spec)}
+    record = {"kind": "packing", "lw": lw, "replica": replica, "params": pack_params(lw, replica, spec)}
     record.update({k: s[k] for k in (
         "n_particles", "phi_f", "phi_f_surface", "phi_bulk", "pile_height", "N_mean", "N_sym_mean",
         "N_hist", "trial_moves", "accepted_moves", "converged", "sweeps", "seconds", "v_p")})
@@ -101,16 +101,16 @@ def _pack_task(lw: float, replica: int, spec: dict, path: str) -> dict:
     return record
 
 
-def _ev_params(lw, spec):
+def ev_params(lw, spec):
     return {"lw": lw, "D": spec["D"], "W": spec["W"], "samples": spec["samples"], "seed": spec["seed"]}
 
 
-def _pack_params(lw, replica, spec):
+def pack_params(lw, replica, spec):
     return {"lw": lw, "replica": replica, "D": spec["D"], "W": spec["W"], "seed": spec["seed"],
             "packing": spec["packing"]}
 
 
-def _load_if_valid(path: Path, params: dict):
+def load_if_valid(path: Path, params: dict):
     try:
         record = io.read_json(path)
     except (OSError, ValueError):
@@ -133,56 +133,59 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, progress: bool = Tr
     tasks, done = [], []
     for lw in spec.lws:
         path = points / f"ev_{lw_key(lw):07d}.json"
-        rec = _load_if_valid(path, _ev_params(lw, sd))
-        (done.append(rec) if rec else tasks.append(("ev", lw, None, str(path))))
+        rec = load_if_valid(path, ev_params(lw, sd))
+        (done.append(rec) if rec else tasks.append((ev_task, (lw, sd, str(path)))))
         for r in range(spec.replicas):
             path = points / f"pack_{lw_key(lw):07d}_r{r}.json"
-            rec = _load_if_valid(path, _pack_params(lw, r, sd))
-            (done.append(rec) if rec else tasks.append(("pack", lw, r, str(path))))
-    # biggest jobs first: small l/w packings hold the most particles
-    tasks.sort(key=lambda t: (t[0] != "pack", t[1]))
+            rec = load_if_valid(path, pack_params(lw, r, sd))
+            (done.append(rec) if rec else tasks.append((pack_task, (lw, r, sd, str(path)))))
+    # packings first, smallest l/w (most particles) first: the longest tasks start early
+    tasks.sort(key=lambda t: (t[0] is not pack_task, t[1][0]))
     t0 = time.perf_counter()
+    reused = len(done)
     if tasks:
-        done += _execute(tasks, sd, jobs, progress, reused=len(done))
+        done += execute(tasks, jobs, progress, reused=reused, desc="mc sweep")
     wall = time.perf_counter() - t0
     results = aggregate(done, spec)
-    results["timing"] = {"tasks_run": len(tasks), "tasks_reused": len(done) - len(tasks), "wall_seconds": wall,
+    results["timing"] = {"tasks_run": len(tasks), "tasks_reused": reused, "wall_seconds": wall,
                          "jobs": jobs}
     write_results(out, results, sd)
     return results
 
 
-def _execute(tasks, sd, jobs, progress, reused):
+def execute(tasks, jobs: int, progress: bool = True, reused: int = 0, desc: str = "tasks") -> list:
+    """Run ``tasks`` (a list of (function, args)) on ``jobs`` worker processes.
+
+    Each task writes its own result file, so whatever finished before an
+    interruption is kept.  Returns the task results in completion order.
+    """
     from tqdm import tqdm
 
-    bar = tqdm(total=len(tasks) + reused, initial=reused, desc="mc sweep", unit="task", disable=not progress,
+    bar = tqdm(total=len(tasks) + reused, initial=reused, desc=desc, unit="task", disable=not progress,
                dynamic_ncols=True)
     out = []
-    if jobs == 1:
-        for kind, lw, r, path in tasks:
-            out.append(_ev_task(lw, sd, path) if kind == "ev" else _pack_task(lw, r, sd, path))
-            bar.update()
-        bar.close()
-        return out
-    import multiprocessing as mp
+    try:
+        if jobs == 1:
+            for fn, args in tasks:
+                out.append(fn(*args))
+                bar.update()
+            return out
+        import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-        pending = {
-            (pool.submit(_ev_task, lw, sd, path) if kind == "ev" else pool.submit(_pack_task, lw, r, sd, path))
-            for kind, lw, r, path in tasks
-        }
-        try:
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    out.append(f.result())
-                    bar.update()
-        except BaseException:
-            for f in pending:
-                f.cancel()
-            raise
-        finally:
-            bar.close()
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            pending = {pool.submit(fn, *args) for fn, args in tasks}
+            try:
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        out.append(f.result())
+                        bar.update()
+            except BaseException:
+                for f in pending:
+                    f.cancel()
+                raise
+    finally:
+        bar.close()
     return out
 
 
@@ -258,21 +261,24 @@ def _peaks(table, packs, W, D, bootstrap, seed):
     rng = np.random.default_rng(seed)
     out = {}
     lw, v_e, se, v_p = (table[c].to_numpy() for c in ("lw", "v_e", "v_e_stderr", "v_p"))
-    if len(lw) >= 5:
-        grid = np.linspace(lw.min(), lw.max(), 2001)
+    # the peak lies where l > D; a cubic describes v_e there (below, short arms bend it)
+    m = lw * W >= D
+    if m.sum() >= 6:
+        grid = np.linspace(lw[m].min(), lw[m].max(), 2001)
         vp_grid = np.interp(grid, lw, v_p)  # v_p is exactly linear in l for l >= D/2
 
         def theory_peak(v):
-            coef = fits.smooth_polynomial(lw, v, se, degree=3)
-            ve = np.polyval(coef, grid)
-            shape = vp_grid * theory.convex_area(grid * W, W, D) / ve**2
-            return float(grid[np.argmax(shape)])
+            coef = fits.smooth_polynomial(lw[m], v, se[m], degree=3)
+            shape = vp_grid * theory.convex_area(grid * W, W, D) / np.polyval(coef, grid) ** 2
+            return float(grid[np.argmax(shape)]), coef
 
-        best = theory_peak(v_e)
-        boots = [theory_peak(v_e + se * rng.standard_normal(len(se))) for _ in range(bootstrap)]
+        best, coef = theory_peak(v_e[m])
+        chi2 = float((((v_e[m] - np.polyval(coef, lw[m])) / se[m]) ** 2).sum() / (m.sum() - 4))
+        boots = [theory_peak(v_e[m] + se[m] * rng.standard_normal(m.sum()))[0] for _ in range(bootstrap)]
         out["peak_lw_theory"] = {"value": best, "stderr": float(np.std(boots, ddof=1)),
-                                 "method": "argmax of v_p (l-D)(w-2D)/v_e^2 with v_e smoothed by a cubic; "
-                                           "stderr by parametric bootstrap of v_e"}
+                                 "method": "argmax of v_p (l-D)(w-2D)/v_e^2, v_e smoothed by a weighted cubic over "
+                                           "l >= D; stderr by parametric bootstrap of v_e",
+                                 "v_e_cubic": coef.tolist(), "v_e_cubic_chi2_per_dof": chi2}
     by_lw = {}
     for p in packs:
         by_lw.setdefault(p["lw"], []).append(p["N_mean"] * p["phi_f"] / p["v_p"])
@@ -284,11 +290,13 @@ def _peaks(table, packs, W, D, bootstrap, seed):
         for _ in range(bootstrap):
             means = [rng.choice(d, size=len(d), replace=True).mean() for d in data]
             boots.append(fits.peak_location(lws, means))
-        boots = np.array(boots)
-        boots = boots[np.isfinite(boots)]
-        out["peak_lw_measured"] = {"value": best, "stderr": float(np.std(boots, ddof=1)) if len(boots) > 1 else None,
-                                   "method": "vertex of a parabola through the maximum of the measured rho_ent and "
-                                             "two neighbours each side; stderr by bootstrap over replicas"}
+        med, lo, hi = fits.percentile_interval(boots)
+        out["peak_lw_measured"] = {"value": best, "stderr": 0.5 * (hi - lo), "bootstrap_median": med,
+                                   "bootstrap_68": [lo, hi],
+                                   "bootstrap_failed": float(np.mean(~np.isfinite(np.asarray(boots, float)))),
+                                   "method": "vertex of the least-squares parabola through the maximum of the "
+                                             "measured rho_ent and five neighbours each side; stderr = half the "
+                                             "central 68% of a bootstrap over replicas"}
     return out
 
 

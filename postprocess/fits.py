@@ -71,16 +71,28 @@ def quadratic_peak(x, y) -> float:
     return float(-c1 / (2 * c2))
 
 
-def peak_location(x, y, window: int = 2) -> float:
-    """Peak of sampled data: a parabola through the maximum and ``window``
-    neighbours on each side."""
+def peak_location(x, y, window: int = 5) -> float:
+    """Peak of sampled data: the vertex of the least-squares parabola through
+    the maximum and ``window`` neighbours on each side; NaN when the parabola
+    opens upwards or its vertex falls outside the window."""
     x = np.asarray(x, float)
     y = np.asarray(y, float)
     i = int(np.nanargmax(y))
     lo, hi = max(0, i - window), min(len(x), i + window + 1)
     if hi - lo < 3:
         return float(x[i])
-    return quadratic_peak(x[lo:hi], y[lo:hi])
+    v = quadratic_peak(x[lo:hi], y[lo:hi])
+    return v if x[lo] <= v <= x[hi - 1] else float("nan")
+
+
+def percentile_interval(samples, level: float = 0.68) -> tuple[float, float, float]:
+    """Median and central interval of bootstrap samples, ignoring NaN."""
+    s = np.asarray(samples, float)
+    s = s[np.isfinite(s)]
+    if len(s) == 0:
+        return float("nan"), float("nan"), float("nan")
+    lo, med, hi = np.percentile(s, [50 * (1 - level), 50, 50 * (1 + level)])
+    return float(med), float(lo), float(hi)
 
 
 def smooth_polynomial(x, y, sigma=None, degree: int = 3):
