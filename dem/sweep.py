@@ -194,6 +194,8 @@ def aggregate(records: list[dict], spec: SweepSpec, bootstrap: int = 400) -> dic
     """Per-l/w table, P(N), theory fits (C, alpha, peak) with intervals."""
     from postprocess import fits
 
+    # a fixed order, so that float sums (and files) do not depend on completion order
+    records = sorted(records, key=lambda r: (r["kind"], r["lw"], r.get("replica", -1)))
     ev = {r["lw"]: r for r in records if r["kind"] == "excluded_volume"}
     packs = [r for r in records if r["kind"] == "packing"]
     D, W = spec.D, spec.W
