@@ -66,9 +66,9 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
         n = np.arange(0, max(h) + 1) if h else np.arange(1)
         c = np.array([h.get(int(i), 0) for i in n], float)
         p = c / c.sum() if c.sum() else c
-        off = (len(keys) - 1 - k) * 0.5
-        ax.plot(n, p + off, "-", lw=1)
-        ax.text(n[-1] + 0.3, off, f"{v:.3g}", fontsize=6, va="bottom")
+        off = (len(keys) - 1 - k) * 0.2
+        ax.plot(n, p + off, "o-", lw=0.8, ms=1.5)
+        ax.text(n[-1] + 0.3, off, f"{v:.3g}", fontsize=5, va="bottom")
     ax.set_xlabel("N")
     ax.set_ylabel("P(N) (shifted; l/w increases downward)")
     ax.set_title("Entanglement number (Fig. 5a)")

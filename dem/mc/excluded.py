@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import _quat_to_matrix, _random_quaternion, _seg_dist2, _uniform
+from .kernels import _point_seg_dist2, _quat_to_matrix, _random_quaternion, _seg_dist2, _uniform
 
 
 @njit(cache=True)
@@ -69,9 +69,19 @@ def _overlap_hits(seg_a, seg_b, D, radius, n_samples, state):
     reference point.  Particle b gets a uniformly random orientation and its
     reference point a uniform position in the ball of ``radius`` about a's.
     Returns the number of overlapping samples.
+
+    Exact shortcut: when b's reference point is further than ``R_b + D``
+    from a's centre line (``R_b``: b's largest end-point distance from its
+    reference point), no orientation of b can overlap, so the sample is a
+    miss without drawing the orientation.
     """
     ma, ha = _midpoints_halves(seg_a)
     _, hb = _midpoints_halves(seg_b)
+    rb = 0.0
+    for j in range(seg_b.shape[0]):
+        for e in range(2):
+            rb = max(rb, np.sqrt(seg_b[j, e, 0] ** 2 + seg_b[j, e, 1] ** 2 + seg_b[j, e, 2] ** 2))
+    far2 = (rb + D) ** 2
     R = np.empty((3, 3))
     wb = np.empty((seg_b.shape[0], 2, 3))
     hits = 0
@@ -82,9 +92,20 @@ def _overlap_hits(seg_a, seg_b, D, radius, n_samples, state):
             z = 2.0 * _uniform(state) - 1.0
             if x * x + y * y + z * z <= 1.0:
                 break
+        x *= radius
+        y *= radius
+        z *= radius
+        near = False
+        for i in range(seg_a.shape[0]):
+            if _point_seg_dist2(x, y, z, seg_a[i, 0, 0], seg_a[i, 0, 1], seg_a[i, 0, 2],
+                                seg_a[i, 1, 0], seg_a[i, 1, 1], seg_a[i, 1, 2]) < far2:
+                near = True
+                break
+        if not near:
+            continue
         qw, qx, qy, qz = _random_quaternion(state)
         _quat_to_matrix(qw, qx, qy, qz, R)
-        _place_rotated(seg_b, R, radius * x, radius * y, radius * z, wb)
+        _place_rotated(seg_b, R, x, y, z, wb)
         if _overlaps(seg_a, ma, ha, wb, hb, D):
             hits += 1
     return hits
