@@ -43,8 +43,8 @@ def _add_packing(p):
     g.add_argument("--tol", type=float, default=0.01,
                    help="steady state: largest drop of the block-mean COM height, in D (default 0.01)")
     g.add_argument("--max-sweeps", type=int, default=200_000, help="hard limit on step (ii) sweeps")
-    g.add_argument("--skin", type=float, default=None, help="neighbour-list skin in D (speed only; default 1, "
-                                                             "or 1 + 2*rotate*R when rotating)")
+    g.add_argument("--skin", type=float, default=None, help="neighbour-list skin in D (speed only; default 1 D, "
+                                                             "more when rotating)")
 
 
 def _packing_options(args) -> dict:
@@ -55,8 +55,6 @@ def _packing_options(args) -> dict:
     }
     if args.skin is not None:
         opts["skin"] = args.skin
-    elif args.rotate > 0:
-        opts["skin"] = 1.0 + 2.0 * args.rotate * 12.0  # comfortably above the largest end-point move
     return {k: v for k, v in opts.items() if v is not None}
 
 

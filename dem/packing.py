@@ -74,7 +74,9 @@ class Packing(Compute):
         block, tol: steady-state rule (see module doc); tol in units of D.
         max_sweeps: hard limit on step (ii); ``converged`` tells if it was hit.
         skin, chunk_len: neighbour-list skin and broad-phase chunk length, in
-            units of D; they change speed only, never the result's statistics.
+            units of D; they change speed only, never the result (the same seed
+            gives the same packing).  Default skin: 1 D, or 2 (step + rotate
+            R_max) + 0.6 D when rotating.
     """
 
     def __init__(
@@ -91,7 +93,7 @@ class Packing(Compute):
         block: int = 50,
         tol: float = 0.01,
         max_sweeps: int = 200_000,
-        skin: float = 1.0,
+        skin: float | None = None,
         chunk_len: float = 2.0,
     ):
         D = shape.D
@@ -107,18 +109,24 @@ class Packing(Compute):
         self.block = _count("block", block)
         self.tol = _positive("tol", tol) * D
         self.max_sweeps = _count("max_sweeps", max_sweeps)
+        rmax = float(np.max(np.linalg.norm(shape.segments, axis=2)))
+        reach = self.step + self.rotate * rmax  # largest end-point move of one trial
+        if skin is None:  # 1 D, or enough to re-list every few accepted rotations
+            skin = max(1.0 * D, 2 * reach + 0.6 * D) / D
         self.skin = _positive("skin", skin) * D
         self.chunk_len = _positive("chunk_len", chunk_len) * D
-        reach = self.step + self.rotate * float(np.max(np.linalg.norm(shape.segments, axis=2)))
         if self.skin <= 2 * reach:
             raise InputError(f"skin must be > {2 * reach / D:.4g} D (twice the largest end-point move of one trial), got {self.skin / D:g} D")
         size = shape.contact_range  # the particle's extent in any orientation
         if self.height < size:
             raise InputError(f"height must be >= {size:.4g} (2 R_b + D: the particle must fit), got {self.height:g}")
-        need = 2 * (size + self.skin) if self.periodic else size
+        if self.periodic:  # unique minimum images: segment pairs within D + skin, and entanglement partners
+            need = 2 * max(float(shape.segment_lengths.max()) + D + self.skin, 2 * shape.bounding_radius)
+        else:
+            need = size
         for name, value in (("lx", self.lx), ("ly", self.ly)):
             if value < need:
-                what = "2 (2 R_b + D + skin) for unique periodic images" if self.periodic else "2 R_b + D"
+                what = "twice the reach of a periodic image" if self.periodic else "2 R_b + D"
                 raise InputError(f"{name} must be >= {need:.4g} ({what}), got {value:g}")
 
     # ------------------------------------------------------------ internals

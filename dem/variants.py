@@ -23,9 +23,9 @@ VARIANTS = [
     ("strict", "stricter steady state: tol 0.001 D per 200 sweeps", {"block": 200, "tol": 0.001}),
     ("tall", "taller insertion box: 104 D", {"height": 104.0}),
     ("walls", "hard lateral walls instead of periodic boundaries", {"periodic": False}),
-    ("rotate", "moves also rotate, up to 0.05 rad about a random axis", {"rotate": 0.05, "skin": 1.6}),
+    ("rotate", "moves also rotate, up to 0.05 rad about a random axis", {"rotate": 0.05}),
     ("rotate-strict", "rotation moves and the stricter steady state",
-     {"rotate": 0.05, "skin": 1.6, "block": 200, "tol": 0.001}),
+     {"rotate": 0.05, "block": 200, "tol": 0.001}),
 ]
 
 

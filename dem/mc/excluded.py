@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import _point_seg_dist2, _quat_to_matrix, _random_quaternion, _seg_dist2, _uniform
+from .kernels import _point_seg_dist2, _quat_to_matrix, _random_quaternion, _seg_dist2, _uniform, _uniform_pair
 
 
 @njit(cache=True)
@@ -86,9 +86,12 @@ def _overlap_hits(seg_a, seg_b, D, radius, n_samples, state):
     wb = np.empty((seg_b.shape[0], 2, 3))
     hits = 0
     for _ in range(n_samples):
-        while True:  # uniform point in the unit ball, by rejection from the cube
-            x = 2.0 * _uniform(state) - 1.0
-            y = 2.0 * _uniform(state) - 1.0
+        while True:  # uniform point in the unit ball, by rejection from the cube (32-bit coordinates)
+            u, v = _uniform_pair(state)
+            x = 2.0 * u - 1.0
+            y = 2.0 * v - 1.0
+            if x * x + y * y > 1.0:
+                continue
             z = 2.0 * _uniform(state) - 1.0
             if x * x + y * y + z * z <= 1.0:
                 break

@@ -61,16 +61,37 @@ def uniform_array(state, n):
     return out
 
 
+_U32 = np.uint64(32)
+_MASK32 = np.uint64(0xFFFFFFFF)
+_INV32 = 1.0 / 4294967296.0  # 2**-32
+
+
+@njit(inline="always")
+def _uniform_pair(s):
+    """Two uniforms in [0, 1) with 32-bit resolution from one 64-bit draw."""
+    x = _next_u64(s)
+    return float(x >> _U32) * _INV32, float(x & _MASK32) * _INV32
+
+
 # ---------------------------------------------------------------- rotations
 @njit(inline="always")
 def _random_quaternion(s):
-    """Uniformly random unit quaternion (w, x, y, z) (Shoemake 1992)."""
-    u1 = _uniform(s)
-    u2 = 2.0 * np.pi * _uniform(s)
-    u3 = 2.0 * np.pi * _uniform(s)
-    a = np.sqrt(1.0 - u1)
-    b = np.sqrt(u1)
-    return b * np.cos(u3), a * np.sin(u2), a * np.cos(u2), b * np.sin(u3)
+    """Uniformly random unit quaternion (w, x, y, z) (Marsaglia 1972: two
+    points in the unit disc, no trigonometry)."""
+    while True:
+        u, v = _uniform_pair(s)
+        x1, y1 = 2.0 * u - 1.0, 2.0 * v - 1.0
+        s1 = x1 * x1 + y1 * y1
+        if s1 < 1.0:
+            break
+    while True:
+        u, v = _uniform_pair(s)
+        x2, y2 = 2.0 * u - 1.0, 2.0 * v - 1.0
+        s2 = x2 * x2 + y2 * y2
+        if 0.0 < s2 < 1.0:
+            break
+    f = np.sqrt((1.0 - s1) / s2)
+    return x1, y1, x2 * f, y2 * f
 
 
 @njit(inline="always")
