@@ -6,9 +6,18 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test bench clean clean-cache
+SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-setup: $(STAMP)
+.PHONY: setup liggghts demo test bench clean clean-cache
+
+setup: $(STAMP) liggghts
+
+# Debian's LIGGGHTS-PUBLIC 3.8.0 (binary /usr/bin/liggghts), installed when missing
+liggghts:
+	@command -v liggghts >/dev/null 2>&1 || { \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq liggghts liggghts-doc >/dev/null; }
+	@command -v liggghts >/dev/null 2>&1 || { echo "liggghts could not be installed"; exit 1; }
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -16,10 +25,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-demo: $(STAMP)
+demo: setup
 	$(BIN)/dem mc sweep --lw 0:1.3:0.108 --replicas 2 --samples 1000000 --seed 1 --out results/demo
 
-test: $(STAMP)
+test: setup
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)

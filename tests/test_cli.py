@@ -85,6 +85,7 @@ SWEEP = ["mc", "sweep", "--lw", "0,0.5,1.0", "--replicas", "2", "--samples", "20
          "--height", "26", "--max-fail", "300", "--jobs", "2", "--no-progress", "--seed", "5"]
 
 
+@pytest.mark.slow
 def test_sweep_writes_results_and_resumes_without_recomputing(tmp_path):
     out = run(*SWEEP, "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr

@@ -35,6 +35,7 @@ def test_rod_volume_is_the_spherocylinder_closed_form():
     assert u_particle(0.0, D=2.0, W=30.0).volume == pytest.approx(spherocylinder_volume(30.0, 2.0), rel=1e-14)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("lw", [0.02, 0.34, 1.0])
 def test_u_volume_and_centroid_against_monte_carlo(lw, rng):
     shape = u_particle(lw)

@@ -1,0 +1,1 @@
+"""DEM of u-particle columns with LIGGGHTS: clumps, meshes, decks, runner, protocol."""

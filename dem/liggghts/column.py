@@ -1,0 +1,298 @@
+"""Prepare a column once, collapse it at several Gamma: run directories and stages.
+
+Run directories follow signac's job model: the name carries a hash of the
+normalised parameters, ``params.json`` holds them, initialisation is
+idempotent, and a run is done when its postcondition holds (``result.json``
+written last, atomically, after the outputs were read and checked).  A
+rerun therefore skips finished work, and a run killed half-way is redone.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__, io
+from ..errors import InputError
+from .clump import sphere_chain, write_clump_file
+from .deck import render
+from .mesh import plate_triangles, tube_triangles, write_stl
+from .protocol import G, GAMMA_RANGE, ColumnSpec
+from .runner import LiggghtsOutputError, binary_version, execute, resolve_binary
+
+PREP_DECK = "prepare.in"
+COLLAPSE_DECK = "collapse.in"
+
+
+def param_hash(params: dict) -> str:
+    """Stable hash of normalised parameters (ints and floats of equal value hash alike)."""
+    text = json.dumps(_normalise(params), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _normalise(obj):
+    if isinstance(obj, dict):
+        return {str(k): _normalise(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_normalise(v) for v in obj]
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, (int, float, np.integer, np.floating)):
+        v = float(obj)
+        return repr(round(v, 12))  # floats and ints of equal value, formatted alike
+    return obj
+
+
+def init_run(root: Path, prefix: str, params: dict) -> Path:
+    """Create (or find) the run directory for ``params``; check its record."""
+    run_dir = Path(root) / f"{prefix}-{param_hash(params)}"
+    record = run_dir / "params.json"
+    if record.exists():
+        try:
+            stored = io.read_json(record)
+        except (OSError, ValueError):
+            stored = None
+        if stored is None or param_hash(stored) != param_hash(params):
+            raise InputError(f"{run_dir}: params.json does not match the directory's name (corrupted or edited); "
+                             "move the directory away to recompute")
+    else:
+        io.ensure_writable_dir(run_dir, option="run directory")
+        io.write_json(record, _normalise_floats(params))
+    return run_dir
+
+
+def _normalise_floats(obj):
+    if isinstance(obj, dict):
+        return {k: _normalise_floats(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_normalise_floats(v) for v in obj]
+    if isinstance(obj, (int, float, np.integer, np.floating)) and not isinstance(obj, bool):
+        return float(obj)
+    return obj
+
+
+def _done(run_dir: Path):
+    try:
+        return io.read_json(run_dir / "result.json")
+    except (OSError, ValueError):
+        return None
+
+
+# -------------------------------------------------------------- preparation
+def prepare_layout(spec: ColumnSpec) -> dict:
+    """Geometry of the pour: body count, insertion region, waves, box."""
+    shape = spec.shape
+    D = spec.D
+    R_t = spec.tube_diameter / 2
+    v_p = shape.volume
+    n_target = max(1, int(math.ceil(spec.phi_guess * math.pi * R_t**2 * spec.column_height / v_p)))
+    extent = 2 * shape.bounding_radius + D
+    r_fill = R_t - D
+    h_fill = max(2.0 * extent, 2.0 * spec.column_height)
+    z_lo = spec.column_height + 0.5 * extent
+    z_hi = z_lo + h_fill
+    per_wave = max(1, int(0.04 * math.pi * r_fill**2 * h_fill / v_p))
+    n_waves = int(math.ceil(n_target / per_wave))
+    counts = [n_target // n_waves + (1 if k < n_target % n_waves else 0) for k in range(n_waves)]
+    vz = -0.5
+    t_fall = (vz + math.sqrt(vz * vz + 2 * G * z_hi)) / G + 0.05
+    L = spec.plate_half_width
+    return {
+        "n_target": n_target, "counts": counts, "t_wave": t_fall,
+        "fill": {"radius": r_fill, "zlo": z_lo, "zhi": z_hi, "vz": vz},
+        "tube_height": z_hi + D,
+        "box": {"xlo": -1.05 * L, "xhi": 1.05 * L, "ylo": -1.05 * L, "yhi": 1.05 * L,
+                "zlo": -0.01, "zhi": z_hi + 0.01},
+    }
+
+
+def prime_seed(k: int) -> int:
+    """The smallest prime above 10^5 + 7919 k (LIGGGHTS wants prime seeds > 10000)."""
+    n = 100_000 + 7919 * int(k)
+    while True:
+        n += 1
+        if all(n % d for d in range(2, int(n**0.5) + 1)):
+            return n
+
+
+def _context(spec: ColumnSpec, run_id: str) -> dict:
+    m = spec.material
+    D = spec.D
+    return {
+        "version": __version__, "run_id": run_id,
+        "mat": {"youngs": m.youngs, "poisson": m.poisson, "restitution": m.restitution, "friction": m.friction,
+                "wall_friction": m.wall_friction, "density": m.density},
+        "neighbor": {"skin": 0.5 * D, "binsize": 2.5 * D},
+        "dt": spec.dt, "steps_per_period": spec.steps_per_period,
+        "seeds": [prime_seed(1000 * spec.seed), prime_seed(1000 * spec.seed + 1)],
+        "clump_file": "clump.txt", "plate_stl": "plate.stl", "tube_stl": "tube.stl",
+    }
+
+
+def _steps(spec: ColumnSpec, seconds: float) -> int:
+    """Whole vibration periods covering ``seconds``, in steps."""
+    return int(math.ceil(seconds * spec.f)) * spec.steps_per_period
+
+
+def clump_volume(spheres: np.ndarray, samples: int = 400_000, seed: int = 0) -> float:
+    """Volume of the union of the clump's spheres (m^3), by seeded Monte Carlo."""
+    rng = np.random.default_rng(seed)
+    r = spheres[:, 3]
+    lo = (spheres[:, :3] - r[:, None]).min(0)
+    hi = (spheres[:, :3] + r[:, None]).max(0)
+    pts = lo + (hi - lo) * rng.random((samples, 3))
+    inside = np.zeros(samples, bool)
+    for x, y, z, rr in spheres:
+        inside |= ((pts - (x, y, z)) ** 2).sum(1) < rr * rr
+    return float(np.prod(hi - lo) * inside.mean())
+
+
+def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str | None = None) -> dict:
+    """Prepare (or reuse) the column for ``spec``; returns its result record."""
+    exe = resolve_binary(binary)
+    params = {"kind": "prepare", "spec": spec.normalised()}
+    run_dir = init_run(Path(root), f"prep-lw{spec.lw:.3f}-s{spec.seed}", params)
+    done = _done(run_dir)
+    if done is not None and (run_dir / "column.restart").exists():
+        return done
+    t0 = time.perf_counter()
+    layout = prepare_layout(spec)
+    spheres = sphere_chain(spec.shape, spec.spacing * spec.D)
+    write_clump_file(run_dir / "clump.txt", spheres)
+    write_stl(run_dir / "plate.stl", plate_triangles(spec.plate_half_width), "plate")
+    write_stl(run_dir / "tube.stl", tube_triangles(spec.tube_diameter / 2, layout["tube_height"]), "tube")
+    ctx = _context(spec, run_dir.name)
+    wave_steps = int(math.ceil(layout["t_wave"] / spec.dt))
+    ramp = spec.ramp_periods / spec.f
+    settle_steps = int(math.ceil(spec.t_settle / spec.dt))
+    shake_steps = _steps(spec, spec.t_prep + ramp)
+    waves_total = wave_steps * len(layout["counts"])
+    rest_steps = int(math.ceil(spec.t_rest / spec.dt))
+    spp = spec.steps_per_period
+    rest_steps += (-(waves_total + settle_steps + shake_steps + rest_steps)) % spp  # end on a whole period
+    ctx.update({
+        "restart": None, "box": layout["box"], "fill": layout["fill"], "clump": {"n": len(spheres)},
+        "waves": [{"seed": prime_seed(1000 * spec.seed + 2 + k), "n": c, "steps": wave_steps}
+                  for k, c in enumerate(layout["counts"])],
+        "settle_steps": settle_steps, "shake_steps": shake_steps, "rest_steps": rest_steps,
+        "vib": {"t0_step": waves_total + settle_steps, "amplitude": spec.amplitude(spec.gamma_prep),
+                "omega": 2 * math.pi * spec.f, "ramp": ramp},
+        "restart_out": "column.restart", "dump_out": "column.vtu",
+    })
+    io.write_text(run_dir / PREP_DECK, render("prepare.lmp.j2", ctx, template_dir, run=str(run_dir)))
+    execute(run_dir, PREP_DECK, exe)
+    result = read_prepared(run_dir, spec, spheres, layout)
+    result.update({
+        "run_dir": str(run_dir), "wall_seconds": time.perf_counter() - t0,
+        "sim_seconds": (waves_total + settle_steps + shake_steps + rest_steps) * spec.dt,
+        "steps": waves_total + settle_steps + shake_steps + rest_steps,
+        "software": {**io.provenance(), "liggghts": binary_version(exe)},
+    })
+    io.write_json(run_dir / "result.json", result)
+    return result
+
+
+def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: dict) -> dict:
+    from postprocess.vtk import read_frame
+
+    frame = read_frame(run_dir / "column.vtu")
+    if not (run_dir / "column.restart").exists():
+        raise LiggghtsOutputError(f"{run_dir}: no restart file written")
+    ids, cen = frame.body_centroids()
+    bodies = len(ids)
+    if bodies == 0:
+        raise LiggghtsOutputError(f"{run_dir}: the column is empty")
+    inside = np.hypot(cen[:, 0], cen[:, 1]) < spec.tube_diameter / 2
+    h_c = float(cen[inside, 2].mean())
+    v_clump = clump_volume(spheres)
+    R_t = spec.tube_diameter / 2
+    height = 2.0 * h_c  # a uniform column of this height has its centroid at h_c
+    return {
+        "lw": spec.lw, "seed": spec.seed, "preset": spec.preset,
+        "bodies": bodies, "bodies_requested": layout["n_target"], "lost_bodies": layout["n_target"] - bodies,
+        "spheres_per_body": len(spheres), "centroid_height": h_c, "column_height": height,
+        "phi_f": bodies * v_clump / (math.pi * R_t**2 * height),
+        "v_clump": v_clump, "v_p": spec.shape.volume,
+        "dt": spec.dt, "steps_per_period": spec.steps_per_period,
+    }
+
+
+# ----------------------------------------------------------------- collapse
+def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float = 2.0, dump_periods: int = 10,
+             tube_removal: str = "instant", binary: str | None = None, template_dir: str | None = None) -> dict:
+    """Collapse the prepared column at ``gamma``; returns the result record."""
+    from postprocess.collapse import fit_collapse
+    from postprocess.vtk import read_ave_time
+
+    lo, hi = GAMMA_RANGE
+    if not (isinstance(gamma, (int, float)) and math.isfinite(gamma) and lo < gamma <= hi):
+        raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {gamma!r}")
+    if not (math.isfinite(t_collapse) and t_collapse > 0):
+        raise InputError(f"t_collapse must be > 0 s, got {t_collapse!r}")
+    if tube_removal not in ("instant", "lift"):
+        raise InputError(f"tube_removal must be 'instant' or 'lift', got {tube_removal!r}")
+    exe = resolve_binary(binary)
+    prep_dir = Path(prep_dir)
+    prep = _done(prep_dir)
+    if prep is None:
+        raise InputError(f"{prep_dir}: not a finished preparation (no result.json)")
+    params = {"kind": "collapse", "prep": prep_dir.name, "gamma": gamma, "t_collapse": t_collapse,
+              "dump_periods": dump_periods, "tube_removal": tube_removal}
+    run_dir = init_run(prep_dir, f"collapse-g{gamma:.3f}", params)
+    done = _done(run_dir)
+    if done is not None:
+        return done
+    t0 = time.perf_counter()
+    frames = run_dir / "frames"
+    if frames.exists():
+        shutil.rmtree(frames)
+    frames.mkdir()
+    for name in ("clump.txt", "plate.stl", "tube.stl"):
+        shutil.copyfile(prep_dir / name, run_dir / name)
+    ramp = spec.ramp_periods / spec.f
+    collapse_steps = _steps(spec, ramp + t_collapse)
+    lift_steps = _steps(spec, 1.2 * prep["column_height"] / 0.05) if tube_removal == "lift" else 0
+    t0_step = int(prep["steps"]) + lift_steps
+    ctx = _context(spec, run_dir.name)
+    ctx.update({
+        "restart": "../column.restart", "clump": {"n": prep["spheres_per_body"]}, "tube_removal": tube_removal,
+        "lift_speed": 0.05, "lift_steps": lift_steps,
+        "vib": {"t0_step": t0_step, "amplitude": spec.amplitude(gamma), "omega": 2 * math.pi * spec.f, "ramp": ramp},
+        "dump_every": dump_periods * spec.steps_per_period, "collapse_steps": collapse_steps,
+    })
+    io.write_text(run_dir / COLLAPSE_DECK, render("collapse.lmp.j2", ctx, template_dir, run=str(run_dir)))
+    execute(run_dir, COLLAPSE_DECK, exe)
+    phase = read_ave_time(run_dir / "h_phase.txt")
+    mean = read_ave_time(run_dir / "h_mean.txt")
+    phase = phase[phase[:, 0] >= t0_step]  # samples from the start of the vibration on
+    mean = mean[mean[:, 0] > t0_step]
+    expected = collapse_steps // spec.steps_per_period
+    if len(mean) < expected or len(phase) < expected:
+        raise LiggghtsOutputError(f"{run_dir}: h(t) output truncated ({len(mean)} of {expected} periods)")
+    bodies_end = int(round(phase[-1, 2]))
+    h0 = float(phase[0, 1])  # at rest, tube removed, before the first cycle
+    t = (mean[:, 0] - t0_step) * spec.dt - ramp
+    y = mean[:, 1] / h0
+    keep = t >= 0
+    fit = fit_collapse(t[keep], y[keep])
+    result = {
+        "lw": spec.lw, "gamma": gamma, "f": spec.f,
+        "tau": fit["tau"].value, "tau_ci": [fit["tau"].ci_low, fit["tau"].ci_high],
+        "beta": fit["beta"].value, "beta_ci": [fit["beta"].ci_low, fit["beta"].ci_high],
+        "floor": None if fit["floor"] is None else fit["floor"].value,
+        "floor_ci": None if fit["floor"] is None else [fit["floor"].ci_low, fit["floor"].ci_high],
+        "t50": fit["t50"], "model": fit["model"], "collapsed": fit["collapsed"],
+        "tau_censored": fit["tau_censored"], "tau_lower_bound": fit["tau_lower_bound"], "aicc": fit["aicc"],
+        "phi_f": prep["phi_f"], "bodies": prep["bodies"], "lost_bodies": prep["bodies"] - bodies_end,
+        "N_mean_dem": prep.get("N_mean_dem"),
+        "h0": h0, "sim_seconds": collapse_steps * spec.dt, "wall_seconds": time.perf_counter() - t0,
+        "run_dir": str(run_dir), "t_from_ramp_end": True,
+        "software": {**io.provenance(), "liggghts": binary_version(exe)},
+    }
+    io.write_json(run_dir / "result.json", result)
+    return result

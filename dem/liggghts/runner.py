@@ -1,0 +1,85 @@
+"""Running the LIGGGHTS binary (after ASE's calculators: write, execute, read).
+
+The binary is resolved from an argument, then ``$LIGGGHTS``, then ``liggghts``
+on PATH.  It runs with an argument list in the run directory (``cwd=``),
+never through a shell.  Each stage has its own error type; messages name
+the run directory and, for a failed run, the exit code and LIGGGHTS's own
+error line.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from functools import lru_cache
+from pathlib import Path
+
+from ..errors import DemError
+
+
+class LiggghtsError(DemError):
+    """Base class of the DEM stage errors."""
+
+
+class BinaryNotFound(LiggghtsError):
+    pass
+
+
+class LiggghtsRunError(LiggghtsError):
+    """LIGGGHTS exited with a non-zero status, or reported an ERROR."""
+
+
+class LiggghtsOutputError(LiggghtsError):
+    """A run finished but its output is missing, truncated or unphysical."""
+
+
+def resolve_binary(binary: str | None = None) -> str:
+    candidate = binary or os.environ.get("LIGGGHTS") or "liggghts"
+    path = shutil.which(candidate)
+    if path is None:
+        raise BinaryNotFound(f"LIGGGHTS binary {candidate!r} not found (give --liggghts, set $LIGGGHTS, "
+                             "or install Debian's liggghts)")
+    return path
+
+
+@lru_cache(maxsize=8)
+def binary_version(binary: str) -> str:
+    """The version line LIGGGHTS prints, e.g. 'LIGGGHTS-PUBLIC 3.8.0, compiled ...'."""
+    out = subprocess.run([binary, "-h"], capture_output=True, text=True, timeout=60)
+    m = re.search(r"\(Version ([^)]*)\)", out.stdout)
+    return m.group(1) if m else out.stdout.splitlines()[0] if out.stdout else "unknown"
+
+
+def execute(run_dir: Path, deck: str, binary: str | None = None, timeout: float | None = None,
+            log: str = "log.liggghts") -> None:
+    """Run ``deck`` in ``run_dir``; raise :class:`LiggghtsRunError` on failure."""
+    exe = resolve_binary(binary)
+    run_dir = Path(run_dir)
+    args = [exe, "-in", deck, "-log", log, "-echo", "none"]
+    # LIGGGHTS aborts through MPI on errors, losing its block-buffered output
+    # (the ERROR line included); line buffering keeps it
+    stdbuf = shutil.which("stdbuf")
+    if stdbuf:
+        args = [stdbuf, "-oL", "-eL"] + args
+    with open(run_dir / "stdout.txt", "w") as out:
+        try:
+            proc = subprocess.run(args, cwd=run_dir, stdout=out,
+                                  stderr=subprocess.STDOUT, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise LiggghtsRunError(f"{run_dir}: LIGGGHTS timed out after {timeout:g} s") from None
+    error = _error_line(run_dir / "stdout.txt") or _error_line(run_dir / log)
+    if proc.returncode != 0 or error:
+        raise LiggghtsRunError(f"{run_dir}: LIGGGHTS exited with code {proc.returncode}"
+                               + (f": {error}" if error else ""))
+
+
+def _error_line(path: Path) -> str | None:
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return None
+    for line in text.splitlines():
+        if line.startswith("ERROR"):
+            return line.strip()
+    return None

@@ -1,0 +1,66 @@
+"""Reading LIGGGHTS custom/vtk dumps (.vtu) with meshio."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dem.errors import DemError
+
+
+class DumpError(DemError):
+    """A dump is missing, truncated or lacks a field."""
+
+
+@dataclass
+class Frame:
+    """Spheres of one dump: positions (n, 3) m, radii (n,), body ids (n,)."""
+
+    points: np.ndarray
+    radius: np.ndarray
+    body: np.ndarray
+    atom_id: np.ndarray
+
+    @property
+    def n_bodies(self) -> int:
+        return int(np.unique(self.body).size)
+
+    def body_centroids(self) -> tuple[np.ndarray, np.ndarray]:
+        """(ids, centroids): the mean sphere centre of each body (equal spheres)."""
+        ids, inv = np.unique(self.body, return_inverse=True)
+        sums = np.zeros((len(ids), 3))
+        np.add.at(sums, inv, self.points)
+        counts = np.bincount(inv, minlength=len(ids))
+        return ids, sums / counts[:, None]
+
+
+def read_frame(path) -> Frame:
+    import meshio
+
+    path = Path(path)
+    if not path.exists():
+        raise DumpError(f"{path}: dump missing")
+    try:
+        mesh = meshio.read(path)
+    except Exception as exc:  # meshio raises assorted types on truncated XML
+        raise DumpError(f"{path}: unreadable or truncated dump ({type(exc).__name__}: {exc})") from None
+    pd = mesh.point_data
+    for key in ("id_multisphere", "radius", "id"):
+        if key not in pd:
+            raise DumpError(f"{path}: dump lacks the field {key!r}")
+    return Frame(np.asarray(mesh.points, float), np.asarray(pd["radius"], float).ravel(),
+                 np.asarray(pd["id_multisphere"]).ravel().astype(np.int64), np.asarray(pd["id"]).ravel())
+
+
+def read_ave_time(path) -> np.ndarray:
+    """Rows of a ``fix ave/time`` file (comment lines skipped)."""
+    path = Path(path)
+    if not path.exists():
+        raise DumpError(f"{path}: output missing")
+    rows = [list(map(float, line.split())) for line in path.read_text().splitlines()
+            if line.strip() and not line.startswith("#")]
+    if not rows:
+        raise DumpError(f"{path}: no data")
+    width = len(rows[0])
+    return np.array([r for r in rows if len(r) == width])
