@@ -89,6 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--out", required=True, help="output directory (resumable)")
     _add_packing(sw)
+    from .column_cli import add_parser as _add_column
+
+    _add_column(sub)
+
     va = mcs.add_parser("variants", help="phi_f and <N> under each documented interpretation of the algorithm")
     va.add_argument("--lw", default="0.144,0.34,0.72", help="l/w values (default 0.144,0.34,0.72)")
     va.add_argument("--replicas", type=int, default=2, help="packings per variant and l/w (default 2)")
@@ -186,6 +190,10 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if args.command == "column":
+            from .column_cli import run as _run_column
+
+            return _run_column(args)
         if args.command == "mc":
             return {"excluded-volume": _cmd_excluded_volume, "pack": _cmd_pack, "sweep": _cmd_sweep,
                     "variants": _cmd_variants}[args.mc_command](args)

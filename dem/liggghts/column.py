@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import shutil
 import time
 from pathlib import Path
@@ -22,6 +23,7 @@ from ..errors import InputError
 from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
+from .poses import column_entanglement, fit_poses
 from .protocol import G, GAMMA_RANGE, ColumnSpec
 from .runner import LiggghtsOutputError, binary_version, execute, resolve_binary
 
@@ -97,13 +99,12 @@ def prepare_layout(spec: ColumnSpec) -> dict:
     z_lo = spec.column_height + 0.5 * extent
     z_hi = z_lo + h_fill
     per_wave = max(1, int(0.04 * math.pi * r_fill**2 * h_fill / v_p))
-    n_waves = int(math.ceil(n_target / per_wave))
-    counts = [n_target // n_waves + (1 if k < n_target % n_waves else 0) for k in range(n_waves)]
     vz = -0.5
     t_fall = (vz + math.sqrt(vz * vz + 2 * G * z_hi)) / G + 0.05
     L = spec.plate_half_width
     return {
-        "n_target": n_target, "counts": counts, "t_wave": t_fall,
+        "n_target": n_target, "per_wave": per_wave, "max_waves": 4 * int(math.ceil(n_target / per_wave)) + 4,
+        "t_wave": t_fall,
         "fill": {"radius": r_fill, "zlo": z_lo, "zhi": z_hi, "vz": vz},
         "tube_height": z_hi + D,
         "box": {"xlo": -1.05 * L, "xhi": 1.05 * L, "ylo": -1.05 * L, "yhi": 1.05 * L,
@@ -171,16 +172,14 @@ def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str
     ramp = spec.ramp_periods / spec.f
     settle_steps = int(math.ceil(spec.t_settle / spec.dt))
     shake_steps = _steps(spec, spec.t_prep + ramp)
-    waves_total = wave_steps * len(layout["counts"])
-    rest_steps = int(math.ceil(spec.t_rest / spec.dt))
-    spp = spec.steps_per_period
-    rest_steps += (-(waves_total + settle_steps + shake_steps + rest_steps)) % spp  # end on a whole period
+    rest_steps = _steps(spec, spec.t_rest)
     ctx.update({
         "restart": None, "box": layout["box"], "fill": layout["fill"], "clump": {"n": len(spheres)},
-        "waves": [{"seed": prime_seed(1000 * spec.seed + 2 + k), "n": c, "steps": wave_steps}
-                  for k, c in enumerate(layout["counts"])],
+        "pour": {"target": layout["n_target"], "per_wave": layout["per_wave"], "max_waves": layout["max_waves"],
+                 "wave_steps": wave_steps,
+                 "seeds": [prime_seed(1000 * spec.seed + 2 + k) for k in range(layout["max_waves"] + 1)]},
         "settle_steps": settle_steps, "shake_steps": shake_steps, "rest_steps": rest_steps,
-        "vib": {"t0_step": waves_total + settle_steps, "amplitude": spec.amplitude(spec.gamma_prep),
+        "vib": {"t0_step": "${now}", "amplitude": spec.amplitude(spec.gamma_prep),
                 "omega": 2 * math.pi * spec.f, "ramp": ramp},
         "restart_out": "column.restart", "dump_out": "column.vtu",
     })
@@ -189,8 +188,7 @@ def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str
     result = read_prepared(run_dir, spec, spheres, layout)
     result.update({
         "run_dir": str(run_dir), "wall_seconds": time.perf_counter() - t0,
-        "sim_seconds": (waves_total + settle_steps + shake_steps + rest_steps) * spec.dt,
-        "steps": waves_total + settle_steps + shake_steps + rest_steps,
+        "sim_seconds": result["steps"] * spec.dt,
         "software": {**io.provenance(), "liggghts": binary_version(exe)},
     })
     io.write_json(run_dir / "result.json", result)
@@ -203,6 +201,11 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
     frame = read_frame(run_dir / "column.vtu")
     if not (run_dir / "column.restart").exists():
         raise LiggghtsOutputError(f"{run_dir}: no restart file written")
+    log = (run_dir / "log.liggghts").read_text(errors="replace")
+    inserted = sum(int(m) for m in re.findall(r"inserted (\d+) particle templates", log))
+    end = re.findall(r"^DEM_END (\d+)", log, flags=re.M)
+    if not end:
+        raise LiggghtsOutputError(f"{run_dir}: the preparation did not reach its end (no DEM_END in the log)")
     ids, cen = frame.body_centroids()
     bodies = len(ids)
     if bodies == 0:
@@ -212,9 +215,16 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
     v_clump = clump_volume(spheres)
     R_t = spec.tube_diameter / 2
     height = 2.0 * h_c  # a uniform column of this height has its centroid at h_c
+    _, pos, quat, rms = fit_poses(frame.points, frame.atom_id, frame.body, spheres[:, :3])
+    if rms.max() > 1e-3 * spec.D:
+        raise LiggghtsOutputError(f"{run_dir}: clump pose fit residual {rms.max():.3g} m: atom order unexpected")
+    ent = column_entanglement(spec.shape, pos, quat)
     return {
         "lw": spec.lw, "seed": spec.seed, "preset": spec.preset,
-        "bodies": bodies, "bodies_requested": layout["n_target"], "lost_bodies": layout["n_target"] - bodies,
+        "bodies": bodies, "bodies_requested": layout["n_target"], "bodies_inserted": inserted,
+        "lost_bodies": inserted - bodies, "steps": int(end[-1]),
+        "N_mean_dem": ent.N_mean, "N_sym_mean_dem": ent.N_sym_mean,
+        "N_hist_dem": {str(k): v for k, v in ent.histogram.items()},
         "spheres_per_body": len(spheres), "centroid_height": h_c, "column_height": height,
         "phi_f": bodies * v_clump / (math.pi * R_t**2 * height),
         "v_clump": v_clump, "v_p": spec.shape.volume,
@@ -223,12 +233,14 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
 
 
 # ----------------------------------------------------------------- collapse
-def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float = 2.0, dump_periods: int = 10,
+def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None, dump_periods: int = 10,
              tube_removal: str = "instant", binary: str | None = None, template_dir: str | None = None) -> dict:
     """Collapse the prepared column at ``gamma``; returns the result record."""
     from postprocess.collapse import fit_collapse
     from postprocess.vtk import read_ave_time
 
+    if t_collapse is None:
+        t_collapse = spec.t_collapse
     lo, hi = GAMMA_RANGE
     if not (isinstance(gamma, (int, float)) and math.isfinite(gamma) and lo < gamma <= hi):
         raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {gamma!r}")
@@ -282,7 +294,10 @@ def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float = 2.0, 
     fit = fit_collapse(t[keep], y[keep])
     result = {
         "lw": spec.lw, "gamma": gamma, "f": spec.f,
-        "tau": fit["tau"].value, "tau_ci": [fit["tau"].ci_low, fit["tau"].ci_high],
+        # a column that has not fallen to 1/e by the end only bounds tau from below
+        "tau": None if fit["tau_censored"] else fit["tau"].value,
+        "tau_ci": None if fit["tau_censored"] else [fit["tau"].ci_low, fit["tau"].ci_high],
+        "tau_fit": fit["tau"].value,
         "beta": fit["beta"].value, "beta_ci": [fit["beta"].ci_low, fit["beta"].ci_high],
         "floor": None if fit["floor"] is None else fit["floor"].value,
         "floor_ci": None if fit["floor"] is None else [fit["floor"].ci_low, fit["floor"].ci_high],

@@ -43,11 +43,12 @@ class ColumnSpec:
     d_over_w: float = 1.0 / 14.0  # rod diameter / w
     spacing: float = 1.0  # sphere spacing along the centre line, in D
     tube_diameter: float = 2.3 * 0.0117  # m
-    column_height: float = 1.75 * 0.0117  # target packed height h0, m
+    column_height: float = 1.5 * 0.0117  # target packed height h0, m
     phi_guess: float = 0.2  # packing fraction used to size the pour
     f: float = 30.0  # Hz
     gamma_prep: float = 2.0
-    t_prep: float = 0.5  # s of in-tube shaking
+    t_prep: float = 0.3  # s of in-tube shaking
+    t_collapse: float = 1.5  # s of free-standing vibration after the ramp
     t_settle: float = 0.15  # s after the last wave
     t_rest: float = 0.1  # s at rest after shaking
     ramp_periods: int = 10
@@ -61,7 +62,7 @@ class ColumnSpec:
             raise InputError(f"lw must be in [{lo:g}, {hi:g}], got {self.lw!r}")
         _in_range("f", self.f, *FREQ_RANGE)
         _in_range("gamma_prep", self.gamma_prep, *GAMMA_RANGE)
-        for name in ("w", "d_over_w", "spacing", "tube_diameter", "column_height", "phi_guess", "t_prep",
+        for name in ("w", "d_over_w", "spacing", "tube_diameter", "column_height", "phi_guess", "t_prep", "t_collapse",
                      "plate_half_width", "dt_fraction"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -138,6 +139,7 @@ PRESETS: dict[str, dict] = {
         "tube_diameter": 0.044,
         "column_height": 0.03,
         "t_prep": 20.0,
+        "t_collapse": 1200.0,
         "t_settle": 0.3,
         "plate_half_width": 0.15,
     },

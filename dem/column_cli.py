@@ -1,0 +1,83 @@
+"""``dem column``: prepare a DEM column and collapse it at several Gamma."""
+from __future__ import annotations
+
+import json
+from concurrent.futures import ThreadPoolExecutor
+
+from .errors import InputError
+
+RESULT_KEYS = ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
+               "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir")
+
+MATERIAL_KEYS = ("density", "youngs", "poisson", "restitution", "friction", "wall_friction")
+
+
+def parse_overrides(items) -> dict:
+    """``key=value`` pairs; material keys go into the material."""
+    out: dict = {}
+    for item in items or []:
+        if "=" not in item:
+            raise InputError(f"--set takes KEY=VALUE, got {item!r}")
+        key, value = item.split("=", 1)
+        try:
+            val = float(value) if any(c in value for c in ".eE") else int(value)
+        except ValueError:
+            val = value
+        if key in MATERIAL_KEYS:
+            out.setdefault("material", {})[key] = float(val)
+        else:
+            out[key] = val
+    return out
+
+
+def add_parser(sub) -> None:
+    col = sub.add_parser("column", help="DEM columns with LIGGGHTS: prepare, then collapse at several Gamma")
+    cs = col.add_subparsers(dest="column_command", required=True, parser_class=sub._parser_class)
+    for name, helptext in (("prepare", "prepare (or reuse) a column for l/w, seed and preset"),
+                           ("collapse", "prepare if needed, then collapse the column at each Gamma")):
+        p = cs.add_parser(name, help=helptext)
+        p.add_argument("--lw", type=float, required=True, help="l/w in [0, 1.3]")
+        p.add_argument("--seed", type=int, default=1, help="seed of the pour (default 1)")
+        p.add_argument("--preset", default="quick", help="quick (laptop, qualitative) or paper (cluster)")
+        p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override a column parameter, e.g. youngs=1e8, friction=0.3, t_prep=5")
+        p.add_argument("--root", default="runs", help="run store (default ./runs)")
+        p.add_argument("--liggghts", default=None, help="LIGGGHTS binary (default $LIGGGHTS, then PATH)")
+        p.add_argument("--templates", default=None, help="folder of templates overriding the shipped ones")
+        if name == "collapse":
+            p.add_argument("--gamma", required=True, help="comma list of peak accelerations, e.g. 2,3")
+            p.add_argument("--t-collapse", type=float, default=None, help="seconds after the ramp (preset default)")
+            p.add_argument("--tube-removal", default="instant", choices=["instant", "lift"])
+            p.add_argument("--jobs", type=int, default=2, help="collapses run side by side (default 2)")
+
+
+def run(args) -> int:
+    from .liggghts.column import collapse, prepare
+    from .liggghts.protocol import column_spec
+
+    spec = column_spec(args.lw, args.seed, args.preset, **parse_overrides(args.set))
+    if args.column_command == "prepare":
+        res = prepare(spec, args.root, args.liggghts, args.templates)
+        print(json.dumps({k: res[k] for k in ("lw", "seed", "bodies", "lost_bodies", "phi_f", "column_height",
+                                               "N_mean_dem", "wall_seconds", "run_dir")}))
+        return 0
+    try:
+        gammas = [float(g) for g in args.gamma.split(",") if g.strip()]
+    except ValueError:
+        raise InputError(f"gamma must be a comma list of numbers, got {args.gamma!r}") from None
+    from .liggghts.protocol import GAMMA_RANGE
+
+    lo, hi = GAMMA_RANGE
+    for g in gammas:
+        if not (lo < g <= hi):
+            raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {g:g}")
+    if args.jobs < 1:
+        raise InputError(f"jobs must be an integer >= 1, got {args.jobs}")
+    prep = prepare(spec, args.root, args.liggghts, args.templates)
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
+        futures = [pool.submit(collapse, prep["run_dir"], spec, g, args.t_collapse, 10, args.tube_removal,
+                               args.liggghts, args.templates) for g in gammas]
+        for fut in futures:
+            res = fut.result()
+            print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
+    return 0
