@@ -50,7 +50,8 @@ def fit_collapse(t, y, level: float = 0.95) -> dict:
     """Fit both models to h/h0 = y(t) (t measured from the end of the ramp).
 
     Returns the chosen model's tau, beta (and floor) with intervals, both
-    models' AICc, t50 and whether the column collapsed within the record.
+    models' AICc, t50 (from the fitted curve; ``t50_data``: the first crossing
+    of the data) and whether the column fell to half height within the record.
     """
     t = np.asarray(t, float)
     y = np.asarray(y, float)
@@ -88,10 +89,18 @@ def fit_collapse(t, y, level: float = 0.95) -> dict:
     floor = _estimate(f["params"][2], f["se"][2], dof, level) if model == "floor" else None
     threshold = 1 / math.e if model == "stretched" else floor.value + (1 - floor.value) / math.e
     reached = time_to_fraction(t, y, threshold) is not None
+    # t50 from the fitted curve (the first crossing of noisy data comes early),
+    # only when the data themselves fell to 0.5 within the record
+    t50_model = None
+    if t50 is not None:
+        c = floor.value if floor is not None else 0.0
+        if c < 0.5:
+            t50_model = float(tau.value * (-math.log((0.5 - c) / (1 - c))) ** (1 / beta.value))
     return {
         "model": model,
         "tau": tau, "beta": beta, "floor": floor,
-        "t50": t50,
+        "t50": t50_model if t50_model is not None else t50,
+        "t50_data": t50,
         "collapsed": t50 is not None,
         "tau_censored": not reached,
         "tau_lower_bound": None if reached else tmax,

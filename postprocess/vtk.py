@@ -41,9 +41,13 @@ def read_frame(path) -> Frame:
     path = Path(path)
     if not path.exists():
         raise DumpError(f"{path}: dump missing")
+    with open(path, "rb") as fh:  # a complete VTK XML file ends with its closing tag
+        fh.seek(max(0, path.stat().st_size - 64))
+        if b"</VTKFile>" not in fh.read():
+            raise DumpError(f"{path}: truncated dump (no closing </VTKFile>)")
     try:
         mesh = meshio.read(path)
-    except Exception as exc:  # meshio raises assorted types on truncated XML
+    except (Exception, SystemExit) as exc:  # meshio raises assorted types, even SystemExit, on bad XML
         raise DumpError(f"{path}: unreadable or truncated dump ({type(exc).__name__}: {exc})") from None
     pd = mesh.point_data
     for key in ("id_multisphere", "radius", "id"):

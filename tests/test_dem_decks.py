@@ -1,0 +1,88 @@
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem.liggghts.clump import sphere_chain
+from dem.liggghts.deck import DeckError, render
+from dem.liggghts.poses import fit_poses
+from dem.liggghts.protocol import column_spec
+
+GOLDEN = Path(__file__).parent / "data" / "golden"
+
+
+def golden_context(kind):
+    """A fixed, hand-written context: the golden decks depend on nothing else."""
+    ctx = {
+        "version": "golden", "run_id": "golden",
+        "mat": {"youngs": 1e7, "poisson": 0.3, "restitution": 0.5, "friction": 0.5, "wall_friction": 0.4,
+                "density": 7850},
+        "neighbor": {"skin": 0.0004, "binsize": 0.002}, "dt": 6.4e-06, "steps_per_period": 5202,
+        "seeds": [100003, 100019], "clump_file": "clump.txt", "plate_stl": "plate.stl", "tube_stl": "tube.stl",
+        "clump": {"n": 27},
+        "vib": {"t0_step": 104040, "amplitude": 0.00055, "omega": 188.5, "ramp": 0.333},
+    }
+    if kind == "prepare":
+        ctx.update({
+            "restart": None, "box": {"xlo": -0.1, "xhi": 0.1, "ylo": -0.1, "yhi": 0.1, "zlo": -0.01, "zhi": 0.08},
+            "fill": {"radius": 0.0126, "zlo": 0.027, "zhi": 0.068, "vz": -0.5},
+            "pour": {"target": 140, "per_wave": 66, "max_waves": 16, "wave_steps": 19890, "seeds": [100043, 100049]},
+            "settle_steps": 23410, "shake_steps": 208080, "rest_steps": 20808,
+            "restart_out": "column.restart", "dump_out": "column.vtu",
+        })
+        ctx["vib"]["t0_step"] = "${now}"
+    else:
+        ctx.update({"restart": "../column.restart", "tube_removal": "instant", "lift_speed": 0.05, "lift_steps": 0,
+                    "dump_every": 52020, "collapse_steps": 286110})
+    return ctx
+
+
+@pytest.mark.parametrize("kind", ["prepare", "collapse"])
+def test_decks_match_the_golden_files(kind):
+    text = render(f"{kind}.lmp.j2", golden_context(kind))
+    assert text == (GOLDEN / f"{kind}.in").read_text()
+
+
+def test_missing_variable_is_a_deck_error_naming_the_run():
+    ctx = golden_context("collapse")
+    del ctx["mat"]
+    with pytest.raises(DeckError, match=r"^run-x: template collapse.lmp.j2: 'mat' is undefined"):
+        render("collapse.lmp.j2", ctx, run="run-x")
+
+
+def test_a_user_template_folder_overrides_the_shipped_one(tmp_path):
+    (tmp_path / "_common.lmp.j2").write_text("# my own set-up {{ dt }}\n")
+    text = render("collapse.lmp.j2", golden_context("collapse"), template_dir=str(tmp_path))
+    assert "# my own set-up 6.4e-06" in text and "atom_style" not in text
+
+
+def test_pose_fit_recovers_known_rotations(rng):
+    spec = column_spec(0.6)
+    tmpl = sphere_chain(spec.shape, spec.D)[:, :3]
+    from dem.mc.reference import quaternion_matrices
+
+    q = rng.normal(size=(20, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    q[q[:, 0] < 0] *= -1
+    pos = rng.uniform(-0.05, 0.05, size=(20, 3))
+    R = quaternion_matrices(q)
+    pts = np.concatenate([pos[k] + tmpl @ R[k].T for k in range(20)])
+    pts += rng.normal(scale=1e-9, size=pts.shape)
+    body = np.repeat(np.arange(20) + 1, len(tmpl))
+    atom = np.arange(len(pts)) + 1
+    perm = rng.permutation(len(pts))  # dump order is arbitrary
+    ids, p, qq, rms = fit_poses(pts[perm], atom[perm], body[perm], tmpl)
+    qq[qq[:, 0] < 0] *= -1
+    assert np.allclose(p, pos, atol=1e-8)
+    assert np.allclose(qq, q, atol=1e-6)
+    assert rms.max() < 1e-8
+
+
+def test_sphere_chain_spacing_and_joints():
+    spec = column_spec(0.4)
+    s1 = sphere_chain(spec.shape, spec.D)
+    s2 = sphere_chain(spec.shape, spec.D / 2)
+    assert len(s1) == 15 + 2 * 6 and len(s2) == 29 + 2 * 12
+    d = np.linalg.norm(s1[:, None, :3] - s1[None, :, :3], axis=2) + np.eye(len(s1))
+    assert d.min() > 0.9 * spec.D  # no duplicated joint spheres
+    assert np.allclose(s1[:, 3], spec.D / 2)

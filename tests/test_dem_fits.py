@@ -1,0 +1,54 @@
+import math
+
+import numpy as np
+import pytest
+
+from postprocess.collapse import fit_arrhenius, fit_collapse, stretched_exponential, time_to_fraction
+
+
+def test_stretched_exponential_recovered_with_intervals(rng):
+    t = np.linspace(0, 20, 200)
+    covered_tau = covered_beta = 0
+    for _ in range(100):
+        y = stretched_exponential(t, 4.0, 0.7) + rng.normal(scale=0.01, size=t.size)
+        fit = fit_collapse(t, y)
+        covered_tau += fit["tau"].ci_low <= 4.0 <= fit["tau"].ci_high
+        covered_beta += fit["beta"].ci_low <= 0.7 <= fit["beta"].ci_high
+        assert fit["collapsed"] and not fit["tau_censored"]
+    assert covered_tau >= 88 and covered_beta >= 88
+    assert fit["t50"] == pytest.approx(4.0 * math.log(2) ** (1 / 0.7), rel=0.05)
+
+
+def test_floor_model_is_chosen_when_the_pile_stops(rng):
+    t = np.linspace(0, 10, 150)
+    y = 0.35 + 0.65 * stretched_exponential(t, 1.5, 0.9) + rng.normal(scale=0.005, size=t.size)
+    fit = fit_collapse(t, y)
+    assert fit["model"] == "floor"
+    assert fit["floor"].ci_low < 0.35 < fit["floor"].ci_high
+    assert fit["tau"].ci_low < 1.5 < fit["tau"].ci_high
+    plain = fit_collapse(t, stretched_exponential(t, 1.5, 0.9) + rng.normal(scale=0.005, size=t.size))
+    assert plain["model"] == "stretched"
+
+
+def test_a_column_that_has_not_collapsed_is_censored(rng):
+    t = np.linspace(0, 2, 60)
+    y = stretched_exponential(t, 30.0, 0.8) + rng.normal(scale=0.003, size=t.size)
+    fit = fit_collapse(t, y)
+    assert not fit["collapsed"] and fit["t50"] is None
+    assert fit["tau_censored"] and fit["tau_lower_bound"] == pytest.approx(2.0)
+
+
+def test_time_to_fraction_interpolates():
+    assert time_to_fraction([0, 1, 2], [1.0, 0.6, 0.4], 0.5) == pytest.approx(1.5)
+    assert time_to_fraction([0, 1], [1.0, 0.9], 0.5) is None
+
+
+def test_arrhenius_recovers_delta(rng):
+    f = 30.0
+    gammas = np.repeat([1.2, 1.5, 1.7, 2.0, 2.2, 2.5], 4)
+    tau = np.exp(10.0 / gammas) / f * np.exp(rng.normal(scale=0.1, size=gammas.size))
+    fit = fit_arrhenius(gammas, tau, f)
+    assert fit["delta"].ci_low < 10.0 < fit["delta"].ci_high
+    assert fit["delta"].halfwidth < 0.3
+    free = fit["free"]
+    assert free["intercept"].ci_low < 0 < free["intercept"].ci_high

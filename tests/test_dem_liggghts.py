@@ -1,0 +1,126 @@
+"""Decks run by the real LIGGGHTS binary (marker ``liggghts``; never skipped in CI)."""
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem.errors import InputError
+from dem.liggghts.column import collapse, prepare
+from dem.liggghts.protocol import column_spec
+from dem.liggghts.runner import LiggghtsRunError
+from postprocess.vtk import DumpError, read_ave_time, read_frame
+
+pytestmark = pytest.mark.liggghts
+
+if os.environ.get("CI") and shutil.which("liggghts") is None:
+    raise RuntimeError("CI must install liggghts: these tests are never skipped there")
+
+TINY = dict(t_prep=2 / 30, t_settle=0.02, t_rest=1 / 30, t_collapse=4 / 30, ramp_periods=2, column_height=0.006,
+            tube_diameter=0.018, plate_half_width=0.04)
+
+
+def tiny_spec(seed=3, **kw):
+    return column_spec(0.4, seed=seed, preset="quick", **{**TINY, **kw})
+
+
+@pytest.fixture(scope="module")
+def prepared(tmp_path_factory):
+    if shutil.which("liggghts") is None:
+        pytest.skip("liggghts is not installed (make test installs it)")
+    root = tmp_path_factory.mktemp("runs")
+    spec = tiny_spec()
+    return spec, root, prepare(spec, root)
+
+
+@pytest.fixture(scope="module")
+def collapsed(prepared):
+    spec, root, prep = prepared
+    return collapse(prep["run_dir"], spec, 2.5, dump_periods=2)
+
+
+def test_prepare_deck_runs_and_fills_the_tube(prepared):
+    spec, root, prep = prepared
+    assert prep["bodies"] == prep["bodies_requested"] > 10
+    assert prep["lost_bodies"] == 0
+    assert 0.03 < prep["phi_f"] < 0.4
+    assert prep["N_mean_dem"] >= 0
+    assert prep["steps"] % prep["steps_per_period"] == 0
+    assert "LIGGGHTS-PUBLIC 3.8.0" in prep["software"]["liggghts"]
+    assert json.loads(Path(prep["run_dir"], "params.json").read_text())["kind"] == "prepare"
+
+
+def test_collapse_deck_runs_and_reports_the_contract_keys(collapsed, prepared):
+    for key in ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
+                "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir"):
+        assert key in collapsed, key
+    assert collapsed["gamma"] == 2.5 and collapsed["bodies"] == prepared[2]["bodies"]
+    assert collapsed["model"] in ("stretched", "floor")
+
+
+def test_h_from_dumps_matches_liggghts_own_output(collapsed, prepared):
+    spec = prepared[0]
+    run = collapsed["run_dir"]
+    phase = read_ave_time(os.path.join(run, "h_phase.txt"))
+    by_step = {int(s): h for s, h, _ in phase}
+    frames = sorted(os.listdir(os.path.join(run, "frames")))
+    frames = [f for f in frames if f.startswith("f_") and f.endswith(".vtu")]
+    assert len(frames) >= 3
+    checked = 0
+    for name in frames:
+        step = int(name[2:-4])
+        if step in by_step:
+            _, cen = read_frame(os.path.join(run, "frames", name)).body_centroids()
+            # LIGGGHTS's centre of mass is of the sphere union, ours the mean sphere centre
+            assert cen[:, 2].mean() == pytest.approx(by_step[step], abs=0.02 * spec.D)
+            checked += 1
+    assert checked >= 3
+
+
+def test_rerun_is_skipped_and_a_corrupted_record_is_reported(prepared, tmp_path):
+    spec, root, prep = prepared
+    again = prepare(spec, root)
+    assert again == prep  # read back, not recomputed
+    params = Path(prep["run_dir"], "params.json")
+    saved = params.read_text()
+    try:
+        params.write_text('{"kind": "prepare", "spec": {"lw": 9}}')
+        with pytest.raises(InputError, match="params.json does not match"):
+            prepare(spec, root)
+    finally:
+        params.write_text(saved)
+
+
+def test_a_liggghts_error_names_the_run_and_exit_code(prepared, tmp_path):
+    spec, root, prep = prepared
+    (tmp_path / "collapse.lmp.j2").write_text("units si\nnot_a_command 1 2 3\n")
+    with pytest.raises(LiggghtsRunError, match=r"collapse-g1\.500-.*exited with code [1-9].*ERROR"):
+        collapse(prep["run_dir"], spec, 1.5, template_dir=str(tmp_path))
+
+
+def test_missing_and_truncated_dumps_are_reported(collapsed, tmp_path):
+    with pytest.raises(DumpError, match="missing"):
+        read_frame(tmp_path / "none.vtu")
+    frames = os.path.join(collapsed["run_dir"], "frames")
+    name = sorted(f for f in os.listdir(frames) if f.endswith(".vtu"))[-1]
+    text = Path(frames, name).read_text()
+    bad = tmp_path / "cut.vtu"
+    bad.write_text(text[: len(text) // 2])
+    with pytest.raises(DumpError, match="truncated"):
+        read_frame(bad)
+
+
+def test_committed_liggghts_dump_parses():
+    from dem.liggghts.clump import sphere_chain
+    from dem.liggghts.poses import fit_poses
+
+    data = Path(__file__).parent / "data" / "liggghts_dump"
+    frame = read_frame(data / "column.vtu")
+    spheres = np.loadtxt(data / "clump.txt")
+    assert frame.n_bodies * len(spheres) == len(frame.points)
+    ids, pos, quat, rms = fit_poses(frame.points, frame.atom_id, frame.body, spheres[:, :3])
+    assert rms.max() < 1e-8
+    spec = column_spec(0.4)
+    assert np.allclose(spheres[:, :3], sphere_chain(spec.shape, spec.D)[:, :3], atol=1e-12)
