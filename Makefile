@@ -27,6 +27,7 @@ $(STAMP): pyproject.toml
 
 demo: setup
 	$(BIN)/dem mc sweep --lw 0:1.3:0.108 --replicas 2 --samples 1000000 --seed 1 --out results/demo
+	$(BIN)/dem column collapse --lw 0.4 --seed 1 --preset quick --gamma 2,3 --root results/demo-dem
 
 test: setup
 	$(BIN)/python -m pytest

@@ -49,9 +49,35 @@ def add_parser(sub) -> None:
             p.add_argument("--t-collapse", type=float, default=None, help="seconds after the ramp (preset default)")
             p.add_argument("--tube-removal", default="instant", choices=["instant", "lift"])
             p.add_argument("--jobs", type=int, default=2, help="collapses run side by side (default 2)")
+    add_fit_parser(cs)
+
+
+def add_fit_parser(cs) -> None:
+    p = cs.add_parser("fit", help="refit finished collapse runs (no LIGGGHTS) and rewrite their result.json")
+    p.add_argument("run_dirs", nargs="+", help="collapse run directories")
+
+
+def run_fit(args) -> int:
+    from pathlib import Path
+
+    from . import io
+    from .liggghts.column import read_collapse
+
+    for d in args.run_dirs:
+        d = Path(d)
+        if not (d / "timing.json").exists():
+            raise InputError(f"{d}: not a collapse run directory (no timing.json)")
+        old = io.read_json(d / "result.json") if (d / "result.json").exists() else {}
+        res = read_collapse(d)
+        res.update({k: old[k] for k in ("wall_seconds", "software") if k in old})
+        io.write_json(d / "result.json", res)
+        print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
+    return 0
 
 
 def run(args) -> int:
+    if args.column_command == "fit":
+        return run_fit(args)
     from .liggghts.column import collapse, prepare
     from .liggghts.protocol import column_spec
 
@@ -77,7 +103,15 @@ def run(args) -> int:
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
         futures = [pool.submit(collapse, prep["run_dir"], spec, g, args.t_collapse, 10, args.tube_removal,
                                args.liggghts, args.templates) for g in gammas]
-        for fut in futures:
-            res = fut.result()
-            print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
+        results = [fut.result() for fut in futures]
+    for res in results:
+        print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
+    from pathlib import Path
+
+    from postprocess.figures import collapse_figure
+
+    prep_dir = Path(prep["run_dir"])
+    png = collapse_figure(sorted(p.parent for p in prep_dir.glob("collapse-*/result.json")),
+                          prep_dir / "collapse.png", title=f"l/w = {spec.lw:g}, {spec.preset} preset")
+    print(f"h(t) with fits: {png}")
     return 0

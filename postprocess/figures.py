@@ -118,3 +118,39 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
     _save(fig, paths[-1])
     plt.close("all")
     return paths
+
+
+def collapse_figure(run_dirs, out: Path, title: str = "") -> Path:
+    """Fig. 3b: h/h0 against t (from the end of the ramp) for each collapse run,
+    with its fitted curve.  ``run_dirs``: collapse run directories."""
+    import pandas as pd
+
+    from postprocess.collapse import stretched_exponential, stretched_exponential_floor
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    runs = []
+    for d in run_dirs:
+        d = Path(d)
+        runs.append((io.read_json(d / "result.json"), pd.read_csv(d / "h.csv")))
+    for k, (res, h) in enumerate(sorted(runs, key=lambda r: r[0]["gamma"])):
+        color = f"C{k}"
+        ax.plot(h.t, h.h_over_h0, ".", ms=3, color=color, label=fr"$\Gamma$ = {res['gamma']:g}")
+        t = np.linspace(0, h.t.max(), 300)
+        tau = res["tau_fit"]
+        if res["model"] == "floor":
+            fit = stretched_exponential_floor(t, tau, res["beta"], res["floor"])
+        else:
+            fit = stretched_exponential(t, tau, res["beta"])
+        lab = fr"$\tau$ = {tau:.2g} s, $\beta$ = {res['beta']:.2f}" + (" (floor)" if res["model"] == "floor" else "")
+        ax.plot(t, fit, "-", color=color, lw=1, label=lab + (" (censored)" if res["tau"] is None else ""))
+    ax.axhline(0.5, color="0.7", lw=0.8, ls=":")
+    ax.set_xlabel("t after the ramp / s")
+    ax.set_ylabel(r"$h/h_0$ (period average)")
+    ax.set_title(title or "Column collapse (Fig. 3b)")
+    ax.legend(frameon=False, fontsize=7)
+    fig.tight_layout()
+    out = Path(out)
+    _save(fig, out)
+    plt.close("all")
+    return out

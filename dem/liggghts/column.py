@@ -232,13 +232,20 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
     }
 
 
+def write_pvd(path: Path, frames, t0_step: int, dt: float) -> None:
+    """A ParaView collection of the dumps, with simulated time (s) from the vibration start."""
+    rows = []
+    for f in frames:
+        step = int(f.stem.split("_")[-1])
+        rows.append(f'    <DataSet timestep="{(step - t0_step) * dt:.9g}" part="0" file="frames/{f.name}"/>')
+    io.write_text(path, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+                  + "\n".join(rows) + "\n  </Collection>\n</VTKFile>\n")
+
+
 # ----------------------------------------------------------------- collapse
 def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None, dump_periods: int = 10,
              tube_removal: str = "instant", binary: str | None = None, template_dir: str | None = None) -> dict:
     """Collapse the prepared column at ``gamma``; returns the result record."""
-    from postprocess.collapse import fit_collapse
-    from postprocess.vtk import read_ave_time
-
     if t_collapse is None:
         t_collapse = spec.t_collapse
     lo, hi = GAMMA_RANGE
@@ -277,23 +284,54 @@ def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None 
         "vib": {"t0_step": t0_step, "amplitude": spec.amplitude(gamma), "omega": 2 * math.pi * spec.f, "ramp": ramp},
         "dump_every": dump_periods * spec.steps_per_period, "collapse_steps": collapse_steps,
     })
+    timing = {"lw": spec.lw, "gamma": gamma, "f": spec.f, "dt": spec.dt, "steps_per_period": spec.steps_per_period,
+              "t0_step": t0_step, "ramp": ramp, "collapse_steps": collapse_steps}
+    io.write_json(run_dir / "timing.json", timing)
     io.write_text(run_dir / COLLAPSE_DECK, render("collapse.lmp.j2", ctx, template_dir, run=str(run_dir)))
     execute(run_dir, COLLAPSE_DECK, exe)
+    result = read_collapse(run_dir, prep)
+    result.update({"wall_seconds": time.perf_counter() - t0,
+                   "software": {**io.provenance(), "liggghts": binary_version(exe)}})
+    io.write_json(run_dir / "result.json", result)
+    return result
+
+
+def read_collapse(run_dir, prep: dict | None = None) -> dict:
+    """Read a finished collapse run's h(t), fit it, write h.csv and frames.pvd.
+
+    Needs only the run directory (its ``timing.json``) and the preparation's
+    record, so a run can be refitted without running LIGGGHTS again.
+    """
+    from postprocess.collapse import fit_collapse
+    from postprocess.vtk import read_ave_time
+
+    run_dir = Path(run_dir)
+    if prep is None:
+        prep = _done(run_dir.parent)
+    tm = io.read_json(run_dir / "timing.json")
+    dt, spp, t0_step, ramp = tm["dt"], tm["steps_per_period"], tm["t0_step"], tm["ramp"]
     phase = read_ave_time(run_dir / "h_phase.txt")
     mean = read_ave_time(run_dir / "h_mean.txt")
     phase = phase[phase[:, 0] >= t0_step]  # samples from the start of the vibration on
     mean = mean[mean[:, 0] > t0_step]
-    expected = collapse_steps // spec.steps_per_period
+    expected = tm["collapse_steps"] // spp
     if len(mean) < expected or len(phase) < expected:
         raise LiggghtsOutputError(f"{run_dir}: h(t) output truncated ({len(mean)} of {expected} periods)")
     bodies_end = int(round(phase[-1, 2]))
     h0 = float(phase[0, 1])  # at rest, tube removed, before the first cycle
-    t = (mean[:, 0] - t0_step) * spec.dt - ramp
+    t = (mean[:, 0] - t0_step) * dt - ramp
     y = mean[:, 1] / h0
     keep = t >= 0
     fit = fit_collapse(t[keep], y[keep])
-    result = {
-        "lw": spec.lw, "gamma": gamma, "f": spec.f,
+    import pandas as pd
+
+    t_phase = (phase[:, 0] - t0_step) * dt - ramp
+    series = pd.DataFrame({"t": t, "h_over_h0": y})
+    series["h_phase_over_h0"] = np.interp(t, t_phase, phase[:, 1] / h0)
+    io.write_csv(run_dir / "h.csv", series)
+    write_pvd(run_dir / "frames.pvd", sorted((run_dir / "frames").glob("f_*.vtu")), t0_step, dt)
+    return {
+        "lw": tm["lw"], "gamma": tm["gamma"], "f": tm["f"],
         # a column that has not fallen to 1/e by the end only bounds tau from below
         "tau": None if fit["tau_censored"] else fit["tau"].value,
         "tau_ci": None if fit["tau_censored"] else [fit["tau"].ci_low, fit["tau"].ci_high],
@@ -301,13 +339,10 @@ def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None 
         "beta": fit["beta"].value, "beta_ci": [fit["beta"].ci_low, fit["beta"].ci_high],
         "floor": None if fit["floor"] is None else fit["floor"].value,
         "floor_ci": None if fit["floor"] is None else [fit["floor"].ci_low, fit["floor"].ci_high],
-        "t50": fit["t50"], "model": fit["model"], "collapsed": fit["collapsed"],
+        "t50": fit["t50"], "t50_data": fit["t50_data"], "model": fit["model"], "collapsed": fit["collapsed"],
         "tau_censored": fit["tau_censored"], "tau_lower_bound": fit["tau_lower_bound"], "aicc": fit["aicc"],
         "phi_f": prep["phi_f"], "bodies": prep["bodies"], "lost_bodies": prep["bodies"] - bodies_end,
         "N_mean_dem": prep.get("N_mean_dem"),
-        "h0": h0, "sim_seconds": collapse_steps * spec.dt, "wall_seconds": time.perf_counter() - t0,
+        "h0": h0, "sim_seconds": tm["collapse_steps"] * dt,
         "run_dir": str(run_dir), "t_from_ramp_end": True,
-        "software": {**io.provenance(), "liggghts": binary_version(exe)},
     }
-    io.write_json(run_dir / "result.json", result)
-    return result

@@ -1,0 +1,89 @@
+"""DEM performance figures (printed, not asserted).
+
+    python benchmarks/bench_dem.py
+
+1. Our collapse deck's sphere-steps per second against a plain settled bed of
+   free spheres (same material, contact model, neighbour settings and time
+   step) with about the same number of spheres, in the same run.
+2. The project's own overhead (rendering, parsing, fitting, pose fitting) as a
+   share of a quick preparation and collapse.
+3. .vtu parsing speed for a 10,000-sphere LIGGGHTS dump.
+"""
+from __future__ import annotations
+
+import math
+import re
+import tempfile
+import time
+from pathlib import Path
+
+
+def loop_rate(log: Path) -> tuple[float, int, int]:
+    """(sphere-steps/s, atoms, steps) of the last run in a LIGGGHTS log."""
+    text = log.read_text()
+    m = list(re.finditer(r"Loop time of ([\d.eE+-]+) on \d+ procs for (\d+) steps with (\d+) atoms", text))[-1]
+    t, steps, atoms = float(m.group(1)), int(m.group(2)), int(m.group(3))
+    return atoms * steps / t, atoms, steps
+
+
+def main() -> None:
+    from dem import io
+    from dem.liggghts import column
+    from dem.liggghts.deck import render
+    from dem.liggghts.protocol import column_spec
+    from dem.liggghts.runner import execute
+    from postprocess.vtk import read_frame
+
+    root = Path(tempfile.mkdtemp(prefix="bench-dem-"))
+    spec = column_spec(0.4, seed=5, preset="quick", t_prep=0.1, t_collapse=0.3)
+    t0 = time.perf_counter()
+    prep = column.prepare(spec, root)
+    t1 = time.perf_counter()
+    res = column.collapse(prep["run_dir"], spec, 2.5)
+    t2 = time.perf_counter()
+    ours, atoms, steps = loop_rate(Path(res["run_dir"]) / "log.liggghts")
+
+    # the reference bed, same sphere count, same settings
+    ref_dir = root / "reference"
+    ref_dir.mkdir()
+    ctx = column._context(spec, "reference")
+    n_side = int(math.ceil(math.sqrt(atoms / 4)))
+    L = n_side * spec.D * 1.0
+    ctx.update({"restart": None, "box": {"xlo": -0.001, "xhi": L + 0.001, "ylo": -0.001, "yhi": L + 0.001,
+                                         "zlo": -0.001, "zhi": 6 * spec.D * 1.0 + 0.01},
+                "n_side": n_side, "n_layers": 4, "spacing": spec.D * 1.0, "diameter": spec.D,
+                "settle_steps": 20000, "steps": steps, "dump_out": None})
+    io.write_text(ref_dir / "bed.in", render("reference_bed.lmp.j2", ctx))
+    execute(ref_dir, "bed.in")
+    ref, ref_atoms, _ = loop_rate(ref_dir / "log.liggghts")
+    print(f"collapse deck: {ours / 1e6:.2f} M sphere-steps/s ({atoms} spheres in {atoms // prep['spheres_per_body']} "
+          f"clumps); settled bed of {ref_atoms} free spheres: {ref / 1e6:.2f} M; ratio {ours / ref:.0%} (goal >= 80%)")
+
+    # overhead: everything but the LIGGGHTS processes
+    lig = 0.0
+    for d in (Path(prep["run_dir"]), Path(res["run_dir"])):
+        text = (d / "log.liggghts").read_text()
+        lig += sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", text))
+    wall = t2 - t0
+    print(f"quick prepare + collapse: {wall:.1f} s wall, LIGGGHTS loops {lig:.1f} s; the rest (start-up, rendering, "
+          f"parsing, fitting, poses) {wall - lig:.2f} s = {(wall - lig) / wall:.1%} (goal <= 5%)")
+
+    # .vtu parsing of a 10k-sphere dump
+    big = root / "big"
+    big.mkdir()
+    ctx.update({"n_side": 50, "n_layers": 4, "settle_steps": 10, "steps": 10, "dump_out": "bed.vtu",
+                "box": {"xlo": -0.001, "xhi": 50 * spec.D + 0.001, "ylo": -0.001, "yhi": 50 * spec.D + 0.001,
+                        "zlo": -0.001, "zhi": 6 * spec.D + 0.01}})
+    io.write_text(big / "bed.in", render("reference_bed.lmp.j2", ctx))
+    execute(big, "bed.in")
+    t = time.perf_counter()
+    n = 20
+    for _ in range(n):
+        frame = read_frame(big / "bed.vtu")
+    dt = (time.perf_counter() - t) / n
+    print(f".vtu parsing: {len(frame.points)}-sphere dump in {dt * 1e3:.1f} ms = {1 / dt:.1f} dumps/s")
+    print(f"(runs kept in {root})")
+
+
+if __name__ == "__main__":
+    main()
