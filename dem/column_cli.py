@@ -9,7 +9,7 @@ from .errors import InputError
 RESULT_KEYS = ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
                "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir")
 
-MATERIAL_KEYS = ("density", "youngs", "poisson", "restitution", "friction", "wall_friction")
+MATERIAL_KEYS = ("density", "youngs", "poisson", "restitution", "friction", "wall_friction", "tube_friction")
 
 
 def parse_overrides(items) -> dict:
@@ -42,7 +42,7 @@ def add_parser(sub) -> None:
         p.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="override a column parameter, e.g. youngs=1e8, friction=0.3, t_prep=5")
         p.add_argument("--root", default="runs", help="run store (default ./runs)")
-        p.add_argument("--liggghts", default=None, help="LIGGGHTS binary (default $LIGGGHTS, then PATH)")
+        p.add_argument("--liggghts", default=None, help="LIGGGHTS binary (default $DEM_LIGGGHTS, then PATH)")
         p.add_argument("--templates", default=None, help="folder of templates overriding the shipped ones")
         if name == "collapse":
             p.add_argument("--gamma", required=True, help="comma list of peak accelerations, e.g. 2,3")

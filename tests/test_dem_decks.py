@@ -16,7 +16,7 @@ def golden_context(kind):
     ctx = {
         "version": "golden", "run_id": "golden",
         "mat": {"youngs": 1e7, "poisson": 0.3, "restitution": 0.5, "friction": 0.5, "wall_friction": 0.4,
-                "density": 7850},
+                "tube_friction": 0.3, "density": 7850},
         "neighbor": {"skin": 0.0004, "binsize": 0.002}, "dt": 6.4e-06, "steps_per_period": 5202,
         "seeds": [100003, 100019], "clump_file": "clump.txt", "plate_stl": "plate.stl", "tube_stl": "tube.stl",
         "clump": {"n": 27},
@@ -26,14 +26,16 @@ def golden_context(kind):
         ctx.update({
             "restart": None, "box": {"xlo": -0.1, "xhi": 0.1, "ylo": -0.1, "yhi": 0.1, "zlo": -0.01, "zhi": 0.08},
             "fill": {"radius": 0.0126, "zlo": 0.027, "zhi": 0.068, "vz": -0.5},
-            "pour": {"target": 140, "per_wave": 66, "max_waves": 16, "wave_steps": 19890, "seeds": [100043, 100049]},
+            "pour": {"centroid_target": 0.00875, "per_wave": 66, "max_waves": 16, "wave_steps": 19890,
+                     "seeds": [100043, 100049]},
             "settle_steps": 23410, "shake_steps": 208080, "rest_steps": 20808,
             "restart_out": "column.restart", "dump_out": "column.vtu",
         })
         ctx["vib"]["t0_step"] = "${now}"
     else:
         ctx.update({"restart": "../column.restart", "tube_removal": "instant", "lift_speed": 0.05, "lift_steps": 0,
-                    "dump_every": 52020, "collapse_steps": 286110})
+                    "dump_every": 52020, "collapse_steps": 286110, "chunk_steps": 26010, "n_chunks": 11,
+                    "stop_fraction": 0.25, "bodies": 140})
     return ctx
 
 

@@ -43,8 +43,10 @@ def collapsed(prepared):
 
 def test_prepare_deck_runs_and_fills_the_tube(prepared):
     spec, root, prep = prepared
-    assert prep["bodies"] == prep["bodies_requested"] > 10
+    assert prep["bodies"] == prep["bodies_inserted"] > 10
     assert prep["lost_bodies"] == 0
+    # filled to the target height, not to a body count
+    assert 0.8 * prep["column_height_target"] < prep["column_height"] < 1.6 * prep["column_height_target"]
     assert 0.03 < prep["phi_f"] < 0.4
     assert prep["N_mean_dem"] >= 0
     assert prep["steps"] % prep["steps_per_period"] == 0

@@ -92,7 +92,7 @@ def prepare_layout(spec: ColumnSpec) -> dict:
     D = spec.D
     R_t = spec.tube_diameter / 2
     v_p = shape.volume
-    n_target = max(1, int(math.ceil(spec.phi_guess * math.pi * R_t**2 * spec.column_height / v_p)))
+    n_target = max(1, int(math.ceil(spec.phi_guess * math.pi * R_t**2 * spec.column_height / v_p)))  # sizes waves
     extent = 2 * shape.bounding_radius + D
     r_fill = R_t - D
     h_fill = max(2.0 * extent, 2.0 * spec.column_height)
@@ -100,7 +100,7 @@ def prepare_layout(spec: ColumnSpec) -> dict:
     z_hi = z_lo + h_fill
     per_wave = max(1, int(0.04 * math.pi * r_fill**2 * h_fill / v_p))
     vz = -0.5
-    t_fall = (vz + math.sqrt(vz * vz + 2 * G * z_hi)) / G + 0.05
+    t_fall = (vz + math.sqrt(vz * vz + 2 * G * z_hi)) / G + 0.1  # fall, then settle before the height check
     L = spec.plate_half_width
     return {
         "n_target": n_target, "per_wave": per_wave, "max_waves": 4 * int(math.ceil(n_target / per_wave)) + 4,
@@ -127,7 +127,7 @@ def _context(spec: ColumnSpec, run_id: str) -> dict:
     return {
         "version": __version__, "run_id": run_id,
         "mat": {"youngs": m.youngs, "poisson": m.poisson, "restitution": m.restitution, "friction": m.friction,
-                "wall_friction": m.wall_friction, "density": m.density},
+                "wall_friction": m.wall_friction, "tube_friction": m.tube_friction, "density": m.density},
         "neighbor": {"skin": 0.5 * D, "binsize": 2.5 * D},
         "dt": spec.dt, "steps_per_period": spec.steps_per_period,
         "seeds": [prime_seed(1000 * spec.seed), prime_seed(1000 * spec.seed + 1)],
@@ -175,7 +175,8 @@ def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str
     rest_steps = _steps(spec, spec.t_rest)
     ctx.update({
         "restart": None, "box": layout["box"], "fill": layout["fill"], "clump": {"n": len(spheres)},
-        "pour": {"target": layout["n_target"], "per_wave": layout["per_wave"], "max_waves": layout["max_waves"],
+        "pour": {"centroid_target": spec.column_height / 2, "per_wave": layout["per_wave"],
+                 "max_waves": layout["max_waves"],
                  "wave_steps": wave_steps,
                  "seeds": [prime_seed(1000 * spec.seed + 2 + k) for k in range(layout["max_waves"] + 1)]},
         "settle_steps": settle_steps, "shake_steps": shake_steps, "rest_steps": rest_steps,
@@ -221,7 +222,7 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
     ent = column_entanglement(spec.shape, pos, quat)
     return {
         "lw": spec.lw, "seed": spec.seed, "preset": spec.preset,
-        "bodies": bodies, "bodies_requested": layout["n_target"], "bodies_inserted": inserted,
+        "bodies": bodies, "bodies_inserted": inserted, "column_height_target": spec.column_height,
         "lost_bodies": inserted - bodies, "steps": int(end[-1]),
         "N_mean_dem": ent.N_mean, "N_sym_mean_dem": ent.N_sym_mean,
         "N_hist_dem": {str(k): v for k, v in ent.histogram.items()},
@@ -274,7 +275,10 @@ def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None 
     for name in ("clump.txt", "plate.stl", "tube.stl"):
         shutil.copyfile(prep_dir / name, run_dir / name)
     ramp = spec.ramp_periods / spec.f
-    collapse_steps = _steps(spec, ramp + t_collapse)
+    spp = spec.steps_per_period
+    chunk_steps = spec.chunk_periods * spp
+    n_chunks = int(math.ceil(_steps(spec, ramp + t_collapse) / chunk_steps))
+    collapse_steps = n_chunks * chunk_steps
     lift_steps = _steps(spec, 1.2 * prep["column_height"] / 0.05) if tube_removal == "lift" else 0
     t0_step = int(prep["steps"]) + lift_steps
     ctx = _context(spec, run_dir.name)
@@ -282,7 +286,8 @@ def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None 
         "restart": "../column.restart", "clump": {"n": prep["spheres_per_body"]}, "tube_removal": tube_removal,
         "lift_speed": 0.05, "lift_steps": lift_steps,
         "vib": {"t0_step": t0_step, "amplitude": spec.amplitude(gamma), "omega": 2 * math.pi * spec.f, "ramp": ramp},
-        "dump_every": dump_periods * spec.steps_per_period, "collapse_steps": collapse_steps,
+        "dump_every": dump_periods * spp, "collapse_steps": collapse_steps, "chunk_steps": chunk_steps,
+        "n_chunks": n_chunks, "stop_fraction": spec.stop_fraction, "bodies": prep["bodies"],
     })
     timing = {"lw": spec.lw, "gamma": gamma, "f": spec.f, "dt": spec.dt, "steps_per_period": spec.steps_per_period,
               "t0_step": t0_step, "ramp": ramp, "collapse_steps": collapse_steps}
@@ -310,24 +315,32 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
         prep = _done(run_dir.parent)
     tm = io.read_json(run_dir / "timing.json")
     dt, spp, t0_step, ramp = tm["dt"], tm["steps_per_period"], tm["t0_step"], tm["ramp"]
+    log = (run_dir / "log.liggghts").read_text(errors="replace")
+    stop = re.findall(r"^DEM_STOP (\d+)", log, flags=re.M)
+    if not stop:
+        raise LiggghtsOutputError(f"{run_dir}: the collapse did not finish (no DEM_STOP in the log)")
+    stop_step = int(stop[-1])
     phase = read_ave_time(run_dir / "h_phase.txt")
     mean = read_ave_time(run_dir / "h_mean.txt")
-    phase = phase[phase[:, 0] >= t0_step]  # samples from the start of the vibration on
-    mean = mean[mean[:, 0] > t0_step]
-    expected = tm["collapse_steps"] // spp
-    if len(mean) < expected or len(phase) < expected:
+    phase = phase[(phase[:, 0] >= t0_step) & (phase[:, 0] <= stop_step)]  # from the start of the vibration
+    mean = mean[(mean[:, 0] > t0_step) & (mean[:, 0] <= stop_step)]
+    expected = (stop_step - t0_step) // spp
+    if len(mean) < expected or len(phase) < expected + 1:
         raise LiggghtsOutputError(f"{run_dir}: h(t) output truncated ({len(mean)} of {expected} periods)")
+    n0 = prep["bodies"]
+    present = np.interp(mean[:, 0], phase[:, 0], phase[:, 2])
     bodies_end = int(round(phase[-1, 2]))
     h0 = float(phase[0, 1])  # at rest, tube removed, before the first cycle
     t = (mean[:, 0] - t0_step) * dt - ramp
-    y = mean[:, 1] / h0
+    y = mean[:, 1] * present / n0 / h0  # lost bodies count as fully collapsed (height 0)
     keep = t >= 0
     fit = fit_collapse(t[keep], y[keep])
     import pandas as pd
 
     t_phase = (phase[:, 0] - t0_step) * dt - ramp
     series = pd.DataFrame({"t": t, "h_over_h0": y})
-    series["h_phase_over_h0"] = np.interp(t, t_phase, phase[:, 1] / h0)
+    series["h_phase_over_h0"] = np.interp(t, t_phase, phase[:, 1] * phase[:, 2] / n0 / h0)
+    series["bodies"] = present
     io.write_csv(run_dir / "h.csv", series)
     write_pvd(run_dir / "frames.pvd", sorted((run_dir / "frames").glob("f_*.vtu")), t0_step, dt)
     return {
@@ -343,6 +356,7 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
         "tau_censored": fit["tau_censored"], "tau_lower_bound": fit["tau_lower_bound"], "aicc": fit["aicc"],
         "phi_f": prep["phi_f"], "bodies": prep["bodies"], "lost_bodies": prep["bodies"] - bodies_end,
         "N_mean_dem": prep.get("N_mean_dem"),
-        "h0": h0, "sim_seconds": tm["collapse_steps"] * dt,
+        "h0": h0, "sim_seconds": (stop_step - t0_step) * dt,
+        "stopped_early": stop_step - t0_step < tm["collapse_steps"],
         "run_dir": str(run_dir), "t_from_ramp_end": True,
     }

@@ -1,4 +1,4 @@
-"""ASCII STL meshes for the vibrating plate and the container tube."""
+"""STL meshes for the vibrating plate and the container tube (written with meshio)."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,23 +6,8 @@ import numpy as np
 from .. import io
 
 
-def _stl(triangles: np.ndarray, name: str) -> str:
-    out = [f"solid {name}"]
-    for a, b, c in triangles:
-        n = np.cross(b - a, c - a)
-        n /= np.linalg.norm(n)
-        out.append(f" facet normal {n[0]:.9e} {n[1]:.9e} {n[2]:.9e}")
-        out.append("  outer loop")
-        for v in (a, b, c):
-            out.append(f"   vertex {v[0]:.9e} {v[1]:.9e} {v[2]:.9e}")
-        out.append("  endloop")
-        out.append(" endfacet")
-    out.append(f"endsolid {name}")
-    return "\n".join(out) + "\n"
-
-
 def plate_triangles(half_width: float, z: float = 0.0) -> np.ndarray:
-    """A square plate of side 2 half_width at height z (two triangles)."""
+    """A square plate of side 2 half_width at height z (two triangles, normal +z)."""
     h = half_width
     p = np.array([[-h, -h, z], [h, -h, z], [h, h, z], [-h, h, z]])
     return np.array([[p[0], p[1], p[2]], [p[0], p[2], p[3]]])
@@ -43,4 +28,11 @@ def tube_triangles(radius: float, height: float, segments: int = 64, z0: float =
 
 
 def write_stl(path, triangles: np.ndarray, name: str = "mesh") -> None:
-    io.write_text(path, _stl(np.asarray(triangles, float), name))
+    """ASCII STL (LIGGGHTS reads ASCII) of the triangles (n, 3, 3), atomically."""
+    import meshio
+
+    tri = np.asarray(triangles, float)
+    points = tri.reshape(-1, 3)
+    cells = np.arange(len(points)).reshape(-1, 3)
+    mesh = meshio.Mesh(points, [("triangle", cells)])
+    io.write_with(path, lambda tmp: meshio.write(tmp, mesh, file_format="stl", binary=False))

@@ -29,7 +29,8 @@ class Material:
     poisson: float = 0.3
     restitution: float = 0.5
     friction: float = 0.5  # particle-particle
-    wall_friction: float = 0.5  # particle-plate and particle-tube
+    wall_friction: float = 0.5  # particle-plate
+    tube_friction: float = 0.5  # particle-container
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,8 @@ class ColumnSpec:
     t_settle: float = 0.15  # s after the last wave
     t_rest: float = 0.1  # s at rest after shaking
     ramp_periods: int = 10
+    stop_fraction: float = 0.25  # a collapse run stops once h/h0 falls below this
+    chunk_periods: int = 5  # how often (in periods) the stop rule is checked
     plate_half_width: float = 0.1  # m
     material: Material = field(default_factory=Material)
     dt_fraction: float = 0.1  # of the Rayleigh time

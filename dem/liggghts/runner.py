@@ -1,7 +1,7 @@
 """Running the LIGGGHTS binary (after ASE's calculators: write, execute, read).
 
-The binary is resolved from an argument, then ``$LIGGGHTS``, then ``liggghts``
-on PATH.  It runs with an argument list in the run directory (``cwd=``),
+The binary is resolved from an argument, then ``$DEM_LIGGGHTS``, then
+``liggghts`` on PATH.  It runs with an argument list in the run directory (``cwd=``),
 never through a shell.  Each stage has its own error type; messages name
 the run directory and, for a failed run, the exit code and LIGGGHTS's own
 error line.
@@ -35,11 +35,11 @@ class LiggghtsOutputError(LiggghtsError):
 
 
 def resolve_binary(binary: str | None = None) -> str:
-    candidate = binary or os.environ.get("LIGGGHTS") or "liggghts"
+    candidate = binary or os.environ.get("DEM_LIGGGHTS") or "liggghts"
     path = shutil.which(candidate)
     if path is None:
-        raise BinaryNotFound(f"LIGGGHTS binary {candidate!r} not found (give --liggghts, set $LIGGGHTS, "
-                             "or install Debian's liggghts)")
+        raise BinaryNotFound(f"LIGGGHTS binary {candidate!r} not found: give --liggghts, set $DEM_LIGGGHTS, "
+                             "or install Debian's package (sudo apt-get install liggghts)")
     return path
 
 
@@ -62,6 +62,9 @@ def execute(run_dir: Path, deck: str, binary: str | None = None, timeout: float 
     stdbuf = shutil.which("stdbuf")
     if stdbuf:
         args = [stdbuf, "-oL", "-eL"] + args
+    from .. import io
+
+    io.write_json(run_dir / "software.json", {**io.provenance(), "liggghts": binary_version(exe), "binary": exe})
     with open(run_dir / "stdout.txt", "w") as out:
         try:
             proc = subprocess.run(args, cwd=run_dir, stdout=out,
