@@ -108,10 +108,17 @@ def run(args) -> int:
         print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
     from pathlib import Path
 
-    from postprocess.figures import collapse_figure
+    from postprocess.figures import collapse_figure, render_column
 
     prep_dir = Path(prep["run_dir"])
     png = collapse_figure(sorted(p.parent for p in prep_dir.glob("collapse-*/result.json")),
                           prep_dir / "collapse.png", title=f"l/w = {spec.lw:g}, {spec.preset} preset")
     print(f"h(t) with fits: {png}")
+    render_column(prep_dir / "column.vtu", prep_dir / "column_before.png", f"l/w = {spec.lw:g}, prepared")
+    for res in results:
+        d = Path(res["run_dir"])
+        last = max(d.glob("frames/f_*.vtu"), key=lambda f: int(f.stem.split("_")[-1]), default=None)
+        if last is not None:
+            render_column(last, d / "column_after.png", f"l/w = {spec.lw:g}, Gamma = {res['gamma']:g}, end")
+    print(f"renders: {prep_dir}/column_before.png, collapse-*/column_after.png")
     return 0

@@ -154,3 +154,27 @@ def collapse_figure(run_dirs, out: Path, title: str = "") -> Path:
     _save(fig, out)
     plt.close("all")
     return out
+
+
+def render_column(vtu, out: Path, title: str = "", window=(640, 480)) -> Path:
+    """Off-screen pyvista PNG of a LIGGGHTS dump: spheres coloured by body."""
+    import pyvista as pv
+
+    from postprocess.vtk import read_frame
+
+    frame = read_frame(vtu)
+    cloud = pv.PolyData(frame.points)
+    cloud.point_data["radius"] = frame.radius
+    cloud.point_data["body"] = frame.body % 20
+    spheres = cloud.glyph(geom=pv.Sphere(radius=1.0, theta_resolution=10, phi_resolution=10), scale="radius",
+                          orient=False)
+    plotter = pv.Plotter(off_screen=True, window_size=list(window))
+    plotter.add_mesh(spheres, scalars="body", cmap="tab20", show_scalar_bar=False)
+    if title:
+        plotter.add_text(title, font_size=10)
+    plotter.view_xz()
+    plotter.camera.elevation = 15
+    out = Path(out)
+    io.write_with(out, lambda tmp: plotter.screenshot(tmp))
+    plotter.close()
+    return out

@@ -78,7 +78,7 @@ def test_pack_writes_the_contract_files(tmp_path):
     mesh = pv.read(tmp_path / "packing.vtu")
     assert mesh.n_cells == 3 * s["n_particles"]
     assert set(mesh.cell_data) >= {"particle", "N"}
-    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+    assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
 
 
 SWEEP = ["mc", "sweep", "--lw", "0,0.5,1.0", "--replicas", "2", "--samples", "20000", "--lx", "44", "--ly", "44",

@@ -126,3 +126,30 @@ def test_committed_liggghts_dump_parses():
     assert rms.max() < 1e-8
     spec = column_spec(0.4)
     assert np.allclose(spheres[:, :3], sphere_chain(spec.shape, spec.D)[:, :3], atol=1e-12)
+
+
+def test_cli_prepares_collapses_and_plots(tmp_path):
+    import subprocess
+    import sys
+
+    sets = []
+    for k, v in {**TINY, "column_height": 0.004}.items():
+        sets += ["--set", f"{k}={v}"]
+    out = subprocess.run([sys.executable, "-m", "dem.cli", "column", "collapse", "--lw", "0.3", "--seed", "4",
+                          "--gamma", "2,3", "--root", str(tmp_path), *sets],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    lines = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+    assert [r["gamma"] for r in lines] == [2.0, 3.0]
+    prep = next(tmp_path.glob("prep-*"))
+    for png in ("collapse.png", "column_before.png"):
+        assert (prep / png).stat().st_size > 5000
+    assert len(list(prep.glob("collapse-*/column_after.png"))) == 2
+    assert len(list(prep.glob("collapse-*/frames.pvd"))) == 2
+    # a second call reuses everything: no new LIGGGHTS run
+    logs = sorted(p.stat().st_mtime_ns for p in prep.glob("**/log.liggghts"))
+    again = subprocess.run([sys.executable, "-m", "dem.cli", "column", "collapse", "--lw", "0.3", "--seed", "4",
+                            "--gamma", "2,3", "--root", str(tmp_path), *sets],
+                           capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0
+    assert sorted(p.stat().st_mtime_ns for p in prep.glob("**/log.liggghts")) == logs
