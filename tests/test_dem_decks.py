@@ -88,3 +88,27 @@ def test_sphere_chain_spacing_and_joints():
     d = np.linalg.norm(s1[:, None, :3] - s1[None, :, :3], axis=2) + np.eye(len(s1))
     assert d.min() > 0.9 * spec.D  # no duplicated joint spheres
     assert np.allclose(s1[:, 3], spec.D / 2)
+
+
+def test_run_hash_is_stable_and_number_type_blind(tmp_path):
+    from dem.errors import InputError
+    from dem.liggghts.column import init_run, param_hash
+
+    assert param_hash({"gamma": 2, "spec": {"seed": 1}}) == param_hash({"spec": {"seed": 1.0}, "gamma": 2.0})
+    assert param_hash({"gamma": 2}) != param_hash({"gamma": 2.5})
+    a = init_run(tmp_path, "collapse", {"gamma": 2})
+    assert init_run(tmp_path, "collapse", {"gamma": 2.0}) == a  # idempotent
+    (a / "params.json").write_text('{"gamma": 3.0}')
+    with pytest.raises(InputError, match="does not match"):
+        init_run(tmp_path, "collapse", {"gamma": 2})
+
+
+def test_bad_column_parameters_name_the_parameter():
+    from dem.errors import InputError
+
+    for kw, name in (({"lw": -1}, "lw"), ({"f": 0}, "f"), ({"gamma_prep": 20}, "gamma_prep"),
+                     ({"tube_diameter": 0.001}, "tube_diameter"), ({"spacing": 3}, "spacing"),
+                     ({"preset": "huge"}, "preset")):
+        args = {"lw": 0.4, **kw}
+        with pytest.raises(InputError, match=rf"^{name} "):
+            column_spec(**args)

@@ -24,7 +24,7 @@ from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
 from .poses import column_entanglement, fit_poses
-from .protocol import G, GAMMA_RANGE, ColumnSpec
+from .protocol import G, GAMMA_RANGE, ColumnSpec, as_floats
 from .runner import LiggghtsOutputError, binary_version, execute, resolve_binary
 
 PREP_DECK = "prepare.in"
@@ -64,18 +64,8 @@ def init_run(root: Path, prefix: str, params: dict) -> Path:
                              "move the directory away to recompute")
     else:
         io.ensure_writable_dir(run_dir, option="run directory")
-        io.write_json(record, _normalise_floats(params))
+        io.write_json(record, as_floats(params))
     return run_dir
-
-
-def _normalise_floats(obj):
-    if isinstance(obj, dict):
-        return {k: _normalise_floats(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_normalise_floats(v) for v in obj]
-    if isinstance(obj, (int, float, np.integer, np.floating)) and not isinstance(obj, bool):
-        return float(obj)
-    return obj
 
 
 def _done(run_dir: Path):
