@@ -47,12 +47,10 @@ def main() -> None:
     ref_dir = root / "reference"
     ref_dir.mkdir()
     ctx = column._context(spec, "reference")
-    n_side = int(math.ceil(math.sqrt(atoms / 4)))
-    L = n_side * spec.D * 1.0
-    ctx.update({"restart": None, "box": {"xlo": -0.001, "xhi": L + 0.001, "ylo": -0.001, "yhi": L + 0.001,
-                                         "zlo": -0.001, "zhi": 6 * spec.D * 1.0 + 0.01},
-                "n_side": n_side, "n_layers": 4, "spacing": spec.D * 1.0, "diameter": spec.D,
-                "settle_steps": 20000, "steps": steps, "dump_out": None})
+    ctx["seeds"] = ctx["seeds"] + [column.prime_seed(7)]
+    L = math.sqrt(atoms / 3.0) * spec.D * 1.2  # about three layers
+    ctx.update({"restart": None, "box": {"xlo": 0.0, "xhi": L, "ylo": 0.0, "yhi": L, "zlo": -0.001, "zhi": 0.03},
+                "n_spheres": atoms, "diameter": spec.D, "settle_steps": 30000, "steps": steps, "dump_out": None})
     io.write_text(ref_dir / "bed.in", render("reference_bed.lmp.j2", ctx))
     execute(ref_dir, "bed.in")
     ref, ref_atoms, _ = loop_rate(ref_dir / "log.liggghts")
@@ -71,9 +69,9 @@ def main() -> None:
     # .vtu parsing of a 10k-sphere dump
     big = root / "big"
     big.mkdir()
-    ctx.update({"n_side": 50, "n_layers": 4, "settle_steps": 10, "steps": 10, "dump_out": "bed.vtu",
-                "box": {"xlo": -0.001, "xhi": 50 * spec.D + 0.001, "ylo": -0.001, "yhi": 50 * spec.D + 0.001,
-                        "zlo": -0.001, "zhi": 6 * spec.D + 0.01}})
+    L = 0.08
+    ctx.update({"n_spheres": 10000, "settle_steps": 10, "steps": 10, "dump_out": "bed.vtu",
+                "box": {"xlo": 0.0, "xhi": L, "ylo": 0.0, "yhi": L, "zlo": -0.001, "zhi": 0.04}})
     io.write_text(big / "bed.in", render("reference_bed.lmp.j2", ctx))
     execute(big, "bed.in")
     t = time.perf_counter()

@@ -85,6 +85,19 @@ def peak_location(x, y, window: int = 5) -> float:
     return v if x[lo] <= v <= x[hi - 1] else float("nan")
 
 
+def weighted_peak(x, y, window: int = 2) -> tuple[float, float]:
+    """The paper's footnote estimate of a peak: the y-weighted mean of x over the
+    maximum and ``window`` points each side, and the weighted standard deviation."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    i = int(np.nanargmax(y))
+    lo, hi = max(0, i - window), min(len(x), i + window + 1)
+    w = np.clip(y[lo:hi], 0, None)
+    mean = float(np.sum(w * x[lo:hi]) / np.sum(w))
+    sd = float(np.sqrt(np.sum(w * (x[lo:hi] - mean) ** 2) / np.sum(w)))
+    return mean, sd
+
+
 def percentile_interval(samples, level: float = 0.68) -> tuple[float, float, float]:
     """Median and central interval of bootstrap samples, ignoring NaN."""
     s = np.asarray(samples, float)

@@ -42,9 +42,12 @@ def read_frame(path) -> Frame:
     if not path.exists():
         raise DumpError(f"{path}: dump missing")
     with open(path, "rb") as fh:  # a complete VTK XML file ends with its closing tag
+        head = fh.read(400)
         fh.seek(max(0, path.stat().st_size - 64))
         if b"</VTKFile>" not in fh.read():
             raise DumpError(f"{path}: truncated dump (no closing </VTKFile>)")
+    if b'NumberOfPoints="0"' in head:  # LIGGGHTS writes an empty piece when every atom is gone
+        return Frame(np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, np.int64))
     try:
         mesh = meshio.read(path)
     except (Exception, SystemExit) as exc:  # meshio raises assorted types, even SystemExit, on bad XML

@@ -153,3 +153,30 @@ def test_cli_prepares_collapses_and_plots(tmp_path):
                            capture_output=True, text=True, timeout=600)
     assert again.returncode == 0
     assert sorted(p.stat().st_mtime_ns for p in prep.glob("**/log.liggghts")) == logs
+
+
+def test_a_blow_up_is_an_error(tmp_path):
+    from dem.liggghts.runner import LiggghtsOutputError, LiggghtsRunError
+
+    spec = tiny_spec(seed=8, dt_fraction=4.0)  # four Rayleigh times per step: unstable
+    with pytest.raises((LiggghtsOutputError, LiggghtsRunError), match="blow-up|lost|ERROR"):
+        prepare(spec, tmp_path)
+
+
+def test_reference_bed_deck_runs(tmp_path):
+    from dem import io
+    from dem.liggghts import column
+    from dem.liggghts.deck import render
+    from dem.liggghts.runner import execute
+
+    spec = tiny_spec()
+    ctx = column._context(spec, "bed")
+    ctx["seeds"] = ctx["seeds"] + [column.prime_seed(7)]
+    L = 10 * spec.D
+    ctx.update({"restart": None, "box": {"xlo": 0.0, "xhi": L, "ylo": 0.0, "yhi": L, "zlo": -0.001, "zhi": 2 * L},
+                "n_spheres": 100, "diameter": spec.D, "settle_steps": 100, "steps": 100, "dump_out": "bed.vtu"})
+    io.write_text(tmp_path / "bed.in", render("reference_bed.lmp.j2", ctx))
+    execute(tmp_path, "bed.in")
+    import meshio
+
+    assert len(meshio.read(tmp_path / "bed.vtu").points) == 100

@@ -70,3 +70,11 @@ def test_aggregate_recovers_C_alpha_and_the_theory_peak(rng):
     assert f["peak_lw_measured"]["value"] == pytest.approx(grid[np.argmax(curve)], abs=0.03)
     table = res["table"]
     assert np.allclose(table.phi_theory, table.phi_f_mean, rtol=0.01)
+
+
+def test_weighted_peak_is_the_weighted_mean_near_the_maximum():
+    x = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7])
+    y = np.array([1.0, 2.0, 5.0, 6.0, 5.0, 2.0, 1.0])
+    mean, sd = fits.weighted_peak(x, y, window=1)
+    assert mean == pytest.approx(0.4)
+    assert sd == pytest.approx(np.sqrt((5 * 0.01 + 5 * 0.01) / 16))

@@ -199,6 +199,9 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
         raise LiggghtsOutputError(f"{run_dir}: the preparation did not reach its end (no DEM_END in the log)")
     ids, cen = frame.body_centroids()
     bodies = len(ids)
+    if inserted - bodies > 0.05 * inserted:
+        raise LiggghtsOutputError(f"{run_dir}: blow-up: {inserted - bodies} of {inserted} bodies lost during the "
+                                  "preparation (the tube should hold them; check the time step and stiffness)")
     if bodies == 0:
         raise LiggghtsOutputError(f"{run_dir}: the column is empty")
     inside = np.hypot(cen[:, 0], cen[:, 1]) < spec.tube_diameter / 2
@@ -320,6 +323,9 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
     n0 = prep["bodies"]
     present = np.interp(mean[:, 0], phase[:, 0], phase[:, 2])
     bodies_end = int(round(phase[-1, 2]))
+    if bodies_end < 0.5 * n0:
+        raise LiggghtsOutputError(f"{run_dir}: blow-up or runaway pile: {n0 - bodies_end} of {n0} bodies lost "
+                                  "(enlarge plate_half_width if the pile spreads off the plate)")
     h0 = float(phase[0, 1])  # at rest, tube removed, before the first cycle
     t = (mean[:, 0] - t0_step) * dt - ramp
     y = mean[:, 1] * present / n0 / h0  # lost bodies count as fully collapsed (height 0)
