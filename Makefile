@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup liggghts demo test bench clean clean-cache
+.PHONY: setup liggghts demo test bench bench-dem clean clean-cache
 
 setup: $(STAMP) liggghts
 
@@ -34,6 +34,9 @@ test: setup
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_mc.py
+
+bench-dem: setup
+	$(BIN)/python benchmarks/bench_dem.py
 
 clean-cache:  ## drop compiled Numba kernels (needed after editing dem/mc/kernels.py: Numba does not track inlined helpers)
 	find dem -name "*.nbi" -delete -o -name "*.nbc" -delete

@@ -53,11 +53,13 @@ def read_frame(path) -> Frame:
     except (Exception, SystemExit) as exc:  # meshio raises assorted types, even SystemExit, on bad XML
         raise DumpError(f"{path}: unreadable or truncated dump ({type(exc).__name__}: {exc})") from None
     pd = mesh.point_data
-    for key in ("id_multisphere", "radius", "id"):
+    for key in ("radius", "id"):
         if key not in pd:
             raise DumpError(f"{path}: dump lacks the field {key!r}")
-    return Frame(np.asarray(mesh.points, float), np.asarray(pd["radius"], float).ravel(),
-                 np.asarray(pd["id_multisphere"]).ravel().astype(np.int64), np.asarray(pd["id"]).ravel())
+    atom = np.asarray(pd["id"]).ravel().astype(np.int64)
+    # free spheres (no multisphere fix) are bodies of their own
+    body = np.asarray(pd["id_multisphere"]).ravel().astype(np.int64) if "id_multisphere" in pd else atom
+    return Frame(np.asarray(mesh.points, float), np.asarray(pd["radius"], float).ravel(), body, atom)
 
 
 def read_ave_time(path) -> np.ndarray:

@@ -41,6 +41,7 @@ def main(root: str, out: str) -> None:
                 "setting": label(spec), "gamma": r["gamma"], "t50": r["t50"], "tau": r["tau"],
                 "tau_fit": r["tau_fit"], "beta": r["beta"], "floor": r["floor"], "model": r["model"],
                 "censored": r["tau_censored"], "h_end": None, "bodies": p["bodies"], "phi_f": p["phi_f"],
+                "phi_vp": p["phi_f"] * p["v_p"] / p["v_clump"], "h0_mm": 1e3 * p["column_height"],
                 "N_dem": p["N_mean_dem"], "prep_wall_s": p["wall_seconds"], "collapse_wall_s": r["wall_seconds"],
                 "sim_s": r["sim_seconds"], "stopped_early": r.get("stopped_early"),
             })
@@ -50,25 +51,36 @@ def main(root: str, out: str) -> None:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "collapses.csv", index=False, float_format="%.6g")
-    lines = ["| setting | Γ | t50 / s | τ / s (fit) | β | floor | model | h/h0 at end | bodies | φ_f | ⟨N⟩ DEM | wall s (prep, collapse) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| setting | Γ | t50 / s | τ / s (fit) | β | floor | model | h/h0 at end | bodies | h0 / mm | φ_f (clump mass) "
+             "| φ with v_p | ⟨N⟩ DEM | wall s (prep, collapse) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     fmt = lambda v, f=".2f": "—" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:{f}}"
     for _, r in table.iterrows():
         tau = fmt(r.tau_fit) + (" (censored)" if r.censored else "")
         lines.append(f"| {r.setting} | {r.gamma:g} | {fmt(r.t50)} | {tau} | {fmt(r.beta)} | {fmt(r.floor)} | "
-                     f"{r.model} | {fmt(r.h_end)} | {r.bodies} | {fmt(r.phi_f, '.3f')} | {fmt(r.N_dem)} | "
+                     f"{r.model} | {fmt(r.h_end)} | {r.bodies} | {r.h0_mm:.1f} | {fmt(r.phi_f, '.3f')} | "
+                     f"{fmt(r.phi_vp, '.3f')} | {fmt(r.N_dem)} | "
                      f"{r.prep_wall_s:.0f}, {r.collapse_wall_s:.0f} |")
-    lines += ["", "| setting | apparent Δ from t50 (ln(f t50) = Δ/Γ), 95 % CI | t50(Γ=2)/t50(Γ=3) |", "|---|---|---|"]
+    lines += ["", "| setting | apparent Δ from t50, ln(f t50) = Δ/Γ, 95 % CI | free intercept: slope Δ' | "
+              "t50(Γ=2)/t50(Γ=3) |", "|---|---|---|---|"]
     for setting, g in table.groupby("setting", sort=False):
         ok = g.dropna(subset=["t50"])
-        d = "—"
+        d = free = "—"
         if len(ok) >= 2:
-            fit = fit_arrhenius(ok.gamma, ok.t50, 30.0)["delta"]
+            arr = fit_arrhenius(ok.gamma, ok.t50, 30.0)
+            fit = arr["delta"]
             d = f"{fit.value:.2f} [{fit.ci_low:.2f}, {fit.ci_high:.2f}] (n = {len(ok)})"
+            if "free" in arr:
+                s = arr["free"]["delta"]
+                free = f"{s.value:.2f} [{s.ci_low:.2f}, {s.ci_high:.2f}]"
+            else:
+                x = 1 / ok.gamma.to_numpy()
+                y = np.log(30.0 * ok.t50.to_numpy())
+                free = f"{(y[1] - y[0]) / (x[1] - x[0]):.2f} (two points)"
         t2 = ok[ok.gamma == 2.0].t50
         t3 = ok[ok.gamma == 3.0].t50
         ratio = f"{t2.iloc[0] / t3.iloc[0]:.2f}" if len(t2) and len(t3) else "—"
-        lines.append(f"| {setting} | {d} | {ratio} |")
+        lines.append(f"| {setting} | {d} | {free} | {ratio} |")
     (out / "collapses.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

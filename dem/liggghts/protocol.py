@@ -51,7 +51,7 @@ class ColumnSpec:
     f: float = 30.0  # Hz
     gamma_prep: float = 2.0
     t_prep: float = 0.3  # s of in-tube shaking
-    t_collapse: float = 1.5  # s of free-standing vibration after the ramp
+    t_collapse: float = 1.2  # s of free-standing vibration after the ramp
     t_settle: float = 0.15  # s after the last wave
     t_rest: float = 0.1  # s at rest after shaking
     ramp_periods: int = 10
