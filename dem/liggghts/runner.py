@@ -46,7 +46,10 @@ def resolve_binary(binary: str | None = None) -> str:
 @lru_cache(maxsize=8)
 def binary_version(binary: str) -> str:
     """The version line LIGGGHTS prints, e.g. 'LIGGGHTS-PUBLIC 3.8.0, compiled ...'."""
-    out = subprocess.run([binary, "-h"], capture_output=True, text=True, timeout=60)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as scratch:  # LIGGGHTS writes a log file wherever it starts
+        out = subprocess.run([binary, "-h", "-log", "none"], capture_output=True, text=True, timeout=60, cwd=scratch)
     m = re.search(r"\(Version ([^)]*)\)", out.stdout)
     return m.group(1) if m else out.stdout.splitlines()[0] if out.stdout else "unknown"
 
