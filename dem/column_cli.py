@@ -44,6 +44,7 @@ def add_parser(sub) -> None:
         p.add_argument("--root", default="runs", help="run store (default ./runs)")
         p.add_argument("--liggghts", default=None, help="LIGGGHTS binary (default $DEM_LIGGGHTS, then PATH)")
         p.add_argument("--templates", default=None, help="folder of templates overriding the shipped ones")
+        p.add_argument("--timeout", type=float, default=None, help="wall-clock limit per LIGGGHTS run, s (default none)")
         if name == "collapse":
             p.add_argument("--gamma", required=True, help="comma list of peak accelerations, e.g. 2,3")
             p.add_argument("--t-collapse", type=float, default=None, help="seconds after the ramp (preset default)")
@@ -83,7 +84,7 @@ def run(args) -> int:
 
     spec = column_spec(args.lw, args.seed, args.preset, **parse_overrides(args.set))
     if args.column_command == "prepare":
-        res = prepare(spec, args.root, args.liggghts, args.templates)
+        res = prepare(spec, args.root, args.liggghts, args.templates, args.timeout)
         print(json.dumps({k: res[k] for k in ("lw", "seed", "bodies", "lost_bodies", "phi_f", "column_height",
                                                "N_mean_dem", "wall_seconds", "run_dir")}))
         return 0
@@ -99,10 +100,10 @@ def run(args) -> int:
             raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {g:g}")
     if args.jobs < 1:
         raise InputError(f"jobs must be an integer >= 1, got {args.jobs}")
-    prep = prepare(spec, args.root, args.liggghts, args.templates)
+    prep = prepare(spec, args.root, args.liggghts, args.templates, args.timeout)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
         futures = [pool.submit(collapse, prep["run_dir"], spec, g, args.t_collapse, 10, args.tube_removal,
-                               args.liggghts, args.templates) for g in gammas]
+                               args.liggghts, args.templates, args.timeout) for g in gammas]
         results = [fut.result() for fut in futures]
     for res in results:
         print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))

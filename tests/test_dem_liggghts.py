@@ -180,3 +180,9 @@ def test_reference_bed_deck_runs(tmp_path):
     import meshio
 
     assert len(meshio.read(tmp_path / "bed.vtu").points) == 100
+
+
+def test_a_run_over_its_time_limit_is_stopped(prepared):
+    spec, root, prep = prepared
+    with pytest.raises(LiggghtsRunError, match="timed out after 0.5 s"):
+        collapse(prep["run_dir"], spec, 1.25, t_collapse=5.0, timeout=0.5)

@@ -143,7 +143,8 @@ def clump_volume(spheres: np.ndarray, samples: int = 400_000, seed: int = 0) -> 
     return float(np.prod(hi - lo) * inside.mean())
 
 
-def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str | None = None) -> dict:
+def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str | None = None,
+            timeout: float | None = None) -> dict:
     """Prepare (or reuse) the column for ``spec``; returns its result record."""
     exe = resolve_binary(binary)
     params = {"kind": "prepare", "spec": spec.normalised()}
@@ -175,7 +176,7 @@ def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str
         "restart_out": "column.restart", "dump_out": "column.vtu",
     })
     io.write_text(run_dir / PREP_DECK, render("prepare.lmp.j2", ctx, template_dir, run=str(run_dir)))
-    execute(run_dir, PREP_DECK, exe)
+    execute(run_dir, PREP_DECK, exe, timeout=timeout)
     result = read_prepared(run_dir, spec, spheres, layout)
     result.update({
         "run_dir": str(run_dir), "wall_seconds": time.perf_counter() - t0,
@@ -238,7 +239,8 @@ def write_pvd(path: Path, frames, t0_step: int, dt: float) -> None:
 
 # ----------------------------------------------------------------- collapse
 def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None, dump_periods: int = 10,
-             tube_removal: str = "instant", binary: str | None = None, template_dir: str | None = None) -> dict:
+             tube_removal: str = "instant", binary: str | None = None, template_dir: str | None = None,
+             timeout: float | None = None) -> dict:
     """Collapse the prepared column at ``gamma``; returns the result record."""
     if t_collapse is None:
         t_collapse = spec.t_collapse
@@ -286,7 +288,7 @@ def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None 
               "t0_step": t0_step, "ramp": ramp, "collapse_steps": collapse_steps}
     io.write_json(run_dir / "timing.json", timing)
     io.write_text(run_dir / COLLAPSE_DECK, render("collapse.lmp.j2", ctx, template_dir, run=str(run_dir)))
-    execute(run_dir, COLLAPSE_DECK, exe)
+    execute(run_dir, COLLAPSE_DECK, exe, timeout=timeout)
     result = read_collapse(run_dir, prep)
     result.update({"wall_seconds": time.perf_counter() - t0,
                    "software": {**io.provenance(), "liggghts": binary_version(exe)}})
