@@ -46,12 +46,12 @@ class ColumnSpec:
     d_over_w: float = 1.0 / 14.0  # rod diameter / w
     spacing: float = 1.0  # sphere spacing along the centre line, in D
     tube_diameter: float = 2.3 * 0.0117  # m
-    column_height: float = 1.5 * 0.0117  # target packed height h0, m
+    column_height: float = 1.4 * 0.0117  # target packed height h0, m
     phi_guess: float = 0.2  # packing fraction used to size the pour
     f: float = 30.0  # Hz
     gamma_prep: float = 2.0
     t_prep: float = 0.3  # s of in-tube shaking
-    t_collapse: float = 1.2  # s of free-standing vibration after the ramp
+    t_collapse: float = 1.0  # s of free-standing vibration after the ramp
     t_settle: float = 0.15  # s after the last wave
     t_rest: float = 0.1  # s at rest after shaking
     ramp_periods: int = 10
