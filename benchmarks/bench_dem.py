@@ -38,7 +38,6 @@ def main() -> None:
     spec = column_spec(0.4, seed=5, preset="quick", t_prep=0.1, t_collapse=0.3)
     t0 = time.perf_counter()
     prep = column.prepare(spec, root)
-    t1 = time.perf_counter()
     res = column.collapse(prep["run_dir"], spec, 2.5)
     t2 = time.perf_counter()
     ours, atoms, steps = loop_rate(Path(res["run_dir"]) / "log.liggghts")

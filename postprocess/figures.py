@@ -26,7 +26,6 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
     """Write the five PNGs into ``out``; returns their paths."""
     plt = _plt()
     out = Path(out)
-    W, D = spec["W"], spec["D"]
     lw = table.lw.to_numpy()
     paths = []
     paper = theory.PAPER

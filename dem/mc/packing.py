@@ -9,10 +9,11 @@ State layout (N particles, ``ns`` segments each):
 Broad phase: each segment is cut into short *chunks* (sub-segments of length
 <= ``chunk_len``) that are binned in a cell list, so a cell only has to be
 ``chunk_len + D (+ skin)`` wide although the particles span 15-25 D.  Step (i)
-tests chunks directly.  Step (ii) keeps a Verlet list of segment pairs closer
-than ``D + skin`` and rebuilds it when some particle's end points have moved
-by more than ``skin / 2`` since the last build, so a trial move only looks at
-its own handful of neighbour segments: O(1) per move.
+tests chunks directly.  Step (ii) keeps, per segment, a list of the segments
+of other particles closer than ``D + skin`` at their *reference* positions; a
+particle that drifts further than ``skin/2`` minus one move from its reference
+is re-listed on its own (cost independent of N), so a trial move only looks
+at its own handful of neighbour segments: O(1) per move.
 
 Periodic images: lateral (x, y) only; the minimum image is taken between
 chunk centres or segment midpoints, which is exact as long as the box side
