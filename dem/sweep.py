@@ -277,7 +277,10 @@ def _peaks(table, packs, W, D, bootstrap, seed):
         best, coef = theory_peak(v_e[m])
         chi2 = float((((v_e[m] - np.polyval(coef, lw[m])) / se[m]) ** 2).sum() / (m.sum() - 4))
         boots = [theory_peak(v_e[m] + se[m] * rng.standard_normal(m.sum()))[0] for _ in range(bootstrap)]
-        out["peak_lw_theory"] = {"value": best, "stderr": float(np.std(boots, ddof=1)),
+        sd = float(np.std(boots, ddof=1))
+        lo95, hi95 = np.percentile(boots, [2.5, 97.5])
+        out["peak_lw_theory"] = {"value": best, "stderr": sd, "ci_low": float(lo95), "ci_high": float(hi95),
+                                 "level": 0.95,
                                  "method": "argmax of v_p (l-D)(w-2D)/v_e^2, v_e smoothed by a weighted cubic over "
                                            "l >= D; stderr by parametric bootstrap of v_e",
                                  "v_e_cubic": coef.tolist(), "v_e_cubic_chi2_per_dof": chi2}
@@ -293,7 +296,9 @@ def _peaks(table, packs, W, D, bootstrap, seed):
             means = [rng.choice(d, size=len(d), replace=True).mean() for d in data]
             boots.append(fits.peak_location(lws, means))
         med, lo, hi = fits.percentile_interval(boots)
-        out["peak_lw_measured"] = {"value": best, "stderr": 0.5 * (hi - lo), "bootstrap_median": med,
+        _, lo95, hi95 = fits.percentile_interval(boots, level=0.95)
+        out["peak_lw_measured"] = {"value": best, "stderr": 0.5 * (hi - lo), "ci_low": lo95, "ci_high": hi95,
+                                   "level": 0.95, "bootstrap_median": med,
                                    "bootstrap_68": [lo, hi],
                                    "bootstrap_failed": float(np.mean(~np.isfinite(np.asarray(boots, float)))),
                                    "method": "vertex of the least-squares parabola through the maximum of the "
