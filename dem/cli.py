@@ -89,9 +89,11 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--out", required=True, help="output directory (resumable)")
     _add_packing(sw)
+    from .campaign_cli import add_parser as _add_campaign
     from .column_cli import add_parser as _add_column
 
     _add_column(sub)
+    _add_campaign(sub)
 
     va = mcs.add_parser("variants", help="phi_f and <N> under each documented interpretation of the algorithm")
     va.add_argument("--lw", default="0.144,0.34,0.72", help="l/w values (default 0.144,0.34,0.72)")
@@ -190,6 +192,10 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if args.command == "campaign":
+            from .campaign_cli import run as _run_campaign
+
+            return _run_campaign(args)
         if args.command == "column":
             from .column_cli import run as _run_column
 

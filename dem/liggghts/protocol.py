@@ -159,6 +159,9 @@ def column_spec(lw: float, seed: int = 1, preset: str = "quick", **overrides) ->
     if preset not in PRESETS:
         raise InputError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     params = {**PRESETS[preset], **overrides}
+    for key in ("ramp_periods", "chunk_periods"):  # whole numbers of periods
+        if key in params:
+            params[key] = int(params[key])
     mat = params.pop("material", None)
     if isinstance(mat, dict):
         params["material"] = Material(**mat)

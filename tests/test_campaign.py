@@ -1,0 +1,106 @@
+"""Campaigns on a real dask.distributed LocalCluster with the real LIGGGHTS binary."""
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dem.campaign import CampaignSpec, campaign_status, run_campaign
+from dem.errors import InputError
+
+pytestmark = pytest.mark.liggghts
+
+TINY = """
+name = "{name}"
+shapes = [0.3, 0.6]
+gammas = [2.0, 3.0]
+replicas = 1
+seed = 5
+t_collapse = 0.1333
+[overrides]
+t_prep = 0.0667
+t_settle = 0.02
+t_rest = 0.0333
+ramp_periods = 2
+column_height = 0.005
+tube_diameter = 0.018
+plate_half_width = 0.04
+{extra}
+"""
+
+
+def write_spec(tmp_path, name="tiny", extra=""):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(TINY.format(name=name, extra=extra))
+    return path
+
+
+@pytest.fixture(scope="module")
+def client():
+    if shutil.which("liggghts") is None:
+        pytest.skip("liggghts is not installed (make test installs it)")
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      host="127.0.0.1") as cluster, Client(cluster) as c:
+        yield c
+
+
+def test_campaign_runs_resumes_and_reports(tmp_path, client):
+    spec = CampaignSpec.from_toml(write_spec(tmp_path))
+    root = tmp_path / "runs"
+    records = run_campaign(spec, root, client, progress=False)
+    assert len(records) == 6 and all(r["status"] == "done" for r in records)
+    rows = campaign_status(spec, root)
+    assert [r["state"] for r in rows] == ["done"] * 6
+    results = sorted(root.glob("prep-*/collapse-*/result.json"))
+    stamps = [p.stat().st_mtime_ns for p in results]
+    again = run_campaign(spec, root, client, progress=False)
+    assert all(r["status"] == "done" for r in again)
+    assert [p.stat().st_mtime_ns for p in results] == stamps  # nothing recomputed
+    # a run killed half-way (no result.json) is redone, and only it
+    victim = results[0]
+    victim.unlink()
+    assert sum(r["state"] == "pending" for r in campaign_status(spec, root)) == 1
+    run_campaign(spec, root, client, progress=False)
+    assert victim.exists()
+    assert [p.stat().st_mtime_ns for p in results[1:]] == stamps[1:]
+
+
+def test_failures_are_reported_and_do_not_stop_the_campaign(tmp_path, client):
+    spec = CampaignSpec.from_toml(write_spec(tmp_path, "bad", "dt_fraction = 4.0"))
+    records = run_campaign(spec, tmp_path / "runs", client, progress=False)
+    assert len(records) == 6 and all(r["status"] == "failed" for r in records)
+    rows = campaign_status(spec, tmp_path / "runs")
+    assert [r["state"] for r in rows] == ["failed"] * 6
+    assert "blow-up" in rows[0]["reason"] and rows[1]["reason"] == "its preparation failed"
+
+
+@pytest.mark.parametrize("extra, match", [
+    ("bogus = 1", "unknown column parameter"),
+])
+def test_bad_overrides_are_input_errors(tmp_path, extra, match):
+    with pytest.raises(InputError, match=match):
+        CampaignSpec.from_toml(write_spec(tmp_path, "x", extra))
+
+
+def test_bad_specs_give_one_line_errors(tmp_path):
+    (tmp_path / "a.toml").write_text('name = "a"\nshapes = [0.4]\ngammas = [20]\n')
+    (tmp_path / "b.toml").write_text('name = "b"\nshapes = [0.4]\n')
+    (tmp_path / "c.toml").write_text('name = "c"\nshapes = [0.4]\ngammas = [2]\ncolour = "red"\n')
+    (tmp_path / "d.toml").write_text('name = [')
+    for name, needle in (("a", "gamma must be in"), ("b", "gammas is required"), ("c", "unknown keys"),
+                         ("d", "not valid TOML"), ("missing", "no such file")):
+        out = subprocess.run([sys.executable, "-m", "dem.cli", "campaign", "status", str(tmp_path / f"{name}.toml")],
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 2, name
+        assert len(out.stderr.strip().splitlines()) == 1 and needle in out.stderr, (name, out.stderr)
+
+
+def test_example_specs_are_valid():
+    root = Path(__file__).parent.parent / "examples"
+    quick = CampaignSpec.from_toml(root / "quick.toml")
+    paper = CampaignSpec.from_toml(root / "paper.toml")
+    assert (len(quick.shapes), len(quick.gammas), quick.replicas) == (3, 2, 3)
+    assert (len(paper.gammas), paper.replicas, paper.preset) == (6, 4, "paper")
