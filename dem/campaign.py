@@ -272,3 +272,103 @@ def format_status(rows: list[dict]) -> str:
         lines.append(f"{r['kind']:9s} {r['lw']:6.3f} {r['replica']:3d} {g:>6s}  {r['state']:8s} {r['reason']}")
     lines.append(", ".join(f"{v} {k}" for k, v in counts.items()) + f" of {len(rows)} runs")
     return "\n".join(lines)
+
+
+# ------------------------------------------------------------------- report
+PAPER_DELTA_PEAK = (0.394, 0.045)
+
+
+def collect_results(spec: CampaignSpec, root):
+    """Tidy table, one row per finished collapse (pandas DataFrame)."""
+    import pandas as pd
+
+    rows = []
+    for row in campaign_status(spec, root):
+        if row["kind"] != "collapse" or row["state"] != "done":
+            continue
+        res = io.read_json(Path(row["run_dir"]) / "result.json")
+        rows.append({
+            "lw": row["lw"], "replica": row["replica"], "gamma": row["gamma"], "f": res["f"],
+            "tau": res["tau"], "tau_fit": res["tau_fit"], "tau_censored": res["tau_censored"],
+            "tau_lower_bound": res["tau_lower_bound"], "beta": res["beta"], "floor": res["floor"],
+            "model": res["model"], "t50": res["t50"], "collapsed": res["collapsed"], "phi_f": res["phi_f"],
+            "bodies": res["bodies"], "lost_bodies": res["lost_bodies"], "N_mean_dem": res["N_mean_dem"],
+            "sim_seconds": res["sim_seconds"], "wall_seconds": res.get("wall_seconds"), "run_dir": row["run_dir"],
+        })
+    return pd.DataFrame(rows)
+
+
+def shape_table(tidy, f: float):
+    """Per l/w: Delta from tau (uncensored collapses) and from t50, with 95 % CIs; phi_f and <N>."""
+    import numpy as np
+    import pandas as pd
+
+    from postprocess.collapse import fit_arrhenius
+
+    out = []
+    for lw, g in tidy.groupby("lw"):
+        row = {"lw": lw, "collapses": len(g), "censored": int(g.tau_censored.sum()),
+               "phi_f_mean": g.groupby("replica").phi_f.first().mean(),
+               "phi_f_sd": g.groupby("replica").phi_f.first().std(ddof=1),
+               "N_dem_mean": g.groupby("replica").N_mean_dem.first().mean(),
+               "N_dem_sd": g.groupby("replica").N_mean_dem.first().std(ddof=1)}
+        for name, col in (("delta_tau", "tau"), ("delta_t50", "t50")):
+            ok = g.dropna(subset=[col])
+            ok = ok[ok[col] > 0]
+            if len(ok) >= 2 and ok.gamma.nunique() >= 2:
+                fit = fit_arrhenius(ok.gamma.to_numpy(), ok[col].to_numpy(), f)
+                row.update({name: fit["delta"].value, f"{name}_lo": fit["delta"].ci_low,
+                            f"{name}_hi": fit["delta"].ci_high})
+                if "free" in fit:
+                    row[f"{name}_free_slope"] = fit["free"]["delta"].value
+            else:
+                row.update({name: np.nan, f"{name}_lo": np.nan, f"{name}_hi": np.nan})
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
+    """``root/report/``: collapses.parquet/.csv, shapes.csv, figures and index.md."""
+    import numpy as np
+    import pandas as pd
+
+    from postprocess import figures
+    from postprocess.fits import weighted_peak
+
+    root = Path(root)
+    rep = io.ensure_writable_dir(root / "report", option="report directory")
+    tidy = collect_results(spec, root)
+    if tidy.empty:
+        raise InputError(f"{root}: no finished collapses to report (run the campaign first)")
+    io.write_with(rep / "collapses.parquet", lambda tmp: tidy.to_parquet(tmp, index=False))
+    io.write_csv(rep / "collapses.csv", tidy)
+    shapes = shape_table(tidy, spec.f)
+    io.write_csv(rep / "shapes.csv", shapes)
+    mc = pd.read_csv(mc_table) if mc_table and Path(mc_table).exists() else None
+    figs = []
+    for lw in sorted(tidy.lw.unique()):
+        dirs = [Path(d) for d in tidy[(tidy.lw == lw) & (tidy.replica == tidy.replica.min())].run_dir]
+        figs.append(figures.collapse_figure(dirs, rep / f"fig3b_lw{lw:.3f}.png",
+                                            title=f"l/w = {lw:g}, replica {tidy.replica.min()} (Fig. 3b)"))
+    figs += figures.campaign_figures(rep, tidy, shapes, mc)
+    peak = None
+    ok = shapes.dropna(subset=["delta_t50"])
+    if len(ok) >= 3:
+        peak = weighted_peak(ok.lw.to_numpy(), ok.delta_t50.to_numpy(), window=1)
+    lines = [f"# Campaign {spec.name}", "",
+             f"{len(tidy)} collapses ({int(tidy.tau_censored.sum())} with τ censored), preset `{spec.preset}`, "
+             f"f = {spec.f:g} Hz, Γ = {', '.join(f'{g:g}' for g in spec.gammas)}, {spec.replicas} replica(s).", "",
+             "| l/w | Δ from τ, 95 % CI | Δ from t50, 95 % CI | free-intercept slope (t50) | φ_f | ⟨N⟩ DEM |",
+             "|---|---|---|---|---|---|"]
+    fmt = lambda v: "—" if v is None or not np.isfinite(v) else f"{v:.2f}"
+    for _, r in shapes.iterrows():
+        lines.append(f"| {r.lw:g} | {fmt(r.delta_tau)} [{fmt(r.delta_tau_lo)}, {fmt(r.delta_tau_hi)}] | "
+                     f"{fmt(r.delta_t50)} [{fmt(r.delta_t50_lo)}, {fmt(r.delta_t50_hi)}] | "
+                     f"{fmt(r.get('delta_t50_free_slope', np.nan))} | {r.phi_f_mean:.3f} | {fmt(r.N_dem_mean)} |")
+    lines += ["", "Paper: Δ of order 10, maximal at l/w = 0.394 ± 0.045 (experiment); τ from seconds to ~1000 s "
+              "for Γ = 1.2–2.5.",
+              f"This campaign: peak of Δ (from t50, weighted average near the maximum) at "
+              + (f"l/w = {peak[0]:.3f} ± {peak[1]:.3f}." if peak else "— (fewer than 3 shapes)."), "",
+              "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
+    io.write_text(rep / "index.md", "\n".join(lines) + "\n")
+    return rep

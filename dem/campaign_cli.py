@@ -10,7 +10,8 @@ def add_parser(sub) -> None:
     camp = sub.add_parser("campaign", help="sweeps of l/w x Gamma x replicas on Dask, resumable")
     cs = camp.add_subparsers(dest="campaign_command", required=True, parser_class=sub._parser_class)
     for name, helptext in (("run", "run (or resume) every run of the campaign"),
-                           ("status", "table of runs: done, failed (with the reason), running, pending")):
+                           ("status", "table of runs: done, failed (with the reason), running, pending"),
+                           ("report", "tidy tables (Parquet, CSV), Delta per shape, figures and index.md")):
         p = cs.add_parser(name, help=helptext)
         p.add_argument("spec", help="campaign spec (TOML)")
         p.add_argument("--root", default=None, help="run store (default runs/<name>)")
@@ -19,6 +20,9 @@ def add_parser(sub) -> None:
             p.add_argument("--workers", type=int, default=None,
                            help="local worker processes, one LIGGGHTS run each (default: one per core)")
             p.add_argument("--no-progress", action="store_true", help="no progress bar")
+        if name == "report":
+            p.add_argument("--mc", default="docs/mc/paper-default/table.csv",
+                           help="Monte Carlo sweep table.csv to compare with (default: the committed sweep)")
 
 
 def run(args) -> int:
@@ -28,6 +32,12 @@ def run(args) -> int:
     root = args.root or os.path.join("runs", spec.name)
     if args.campaign_command == "status":
         print(format_status(campaign_status(spec, root)))
+        return 0
+    if args.campaign_command == "report":
+        from .campaign import write_report
+
+        rep = write_report(spec, root, args.mc)
+        print(f"report: {rep / 'index.md'}")
         return 0
     from distributed import Client, LocalCluster
 

@@ -177,3 +177,64 @@ def render_column(vtu, out: Path, title: str = "", window=(640, 480)) -> Path:
     io.write_with(out, lambda tmp: plotter.screenshot(tmp))
     plotter.close()
     return out
+
+
+def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
+    """Fig. 4a (ln tau against 1/Gamma), Fig. 4b (Delta against l/w), and phi_f and
+    <N> against l/w, DEM beside the Monte Carlo table ``mc`` when given."""
+    plt = _plt()
+    out = Path(out)
+    paths = []
+    f = float(tidy.f.iloc[0])
+
+    fig, ax = plt.subplots(figsize=(4.8, 3.6))
+    for k, (lw, g) in enumerate(tidy.groupby("lw")):
+        col = f"C{k}"
+        ok = g.dropna(subset=["t50"])
+        stats = ok.groupby("gamma").t50.agg(["mean", "std", "count"]).reset_index()
+        y = np.log(f * stats["mean"])
+        err = stats["std"].fillna(0) / stats["mean"]
+        ax.errorbar(1 / stats.gamma, y, yerr=err, fmt="o", color=col, ms=4, label=f"l/w = {lw:g}")
+        row = shapes[shapes.lw == lw].iloc[0]
+        if np.isfinite(row.delta_t50):
+            x = np.linspace(0, (1 / stats.gamma).max() * 1.05, 50)
+            ax.plot(x, row.delta_t50 * x, "-", color=col, lw=0.8)
+    ax.set_xlabel(r"1/$\Gamma$")
+    ax.set_ylabel(r"ln(f $t_{50}$)")
+    ax.set_title(r"Fig. 4a: $t_{50} = f^{-1} e^{\Delta/\Gamma}$ fits")
+    ax.legend(frameon=False, fontsize=7)
+    fig.tight_layout()
+    paths.append(out / "fig4a_arrhenius.png")
+    _save(fig, paths[-1])
+
+    fig, ax = plt.subplots(figsize=(4.8, 3.6))
+    for col, name, label in (("C0", "delta_t50", r"$\Delta$ from $t_{50}$"), ("C1", "delta_tau", r"$\Delta$ from $\tau$")):
+        s = shapes.dropna(subset=[name])
+        if len(s):
+            ax.errorbar(s.lw, s[name], yerr=[s[name] - s[f"{name}_lo"], s[f"{name}_hi"] - s[name]], fmt="o",
+                        color=col, ms=4, capsize=2, label=label)
+    ax.axvspan(0.394 - 0.045, 0.394 + 0.045, color="0.85", zorder=0, label="paper: max of Δ")
+    ax.set_xlabel("l/w")
+    ax.set_ylabel(r"$\Delta$")
+    ax.set_title(r"Fig. 4b: $\Delta$ against l/w (95 % CI)")
+    ax.legend(frameon=False, fontsize=7)
+    fig.tight_layout()
+    paths.append(out / "fig4b_delta.png")
+    _save(fig, paths[-1])
+
+    for col, mc_col, ylabel, name in (("phi_f", "phi_f_mean", r"$\phi_f$", "phi_f"),
+                                      ("N_dem", "N_mean", r"$\langle N\rangle$", "N")):
+        fig, ax = plt.subplots(figsize=(4.8, 3.6))
+        ax.errorbar(shapes.lw, shapes[f"{col}_mean"], yerr=shapes[f"{col}_sd"].fillna(0), fmt="s", ms=5,
+                    capsize=2, label="DEM column (prepared)")
+        if mc is not None and mc_col in mc:
+            ax.plot(mc.lw, mc[mc_col], "o-", ms=3, lw=0.8, mfc="white", label="Monte Carlo sweep")
+        ax.set_xlabel("l/w")
+        ax.set_ylabel(ylabel)
+        ax.legend(frameon=False, fontsize=8)
+        ax.set_title(f"{ylabel} against l/w: DEM and Monte Carlo")
+        fig.tight_layout()
+        paths.append(out / f"{name}_dem_vs_mc.png")
+        _save(fig, paths[-1])
+    plt.close("all")
+    return paths

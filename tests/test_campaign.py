@@ -66,6 +66,18 @@ def test_campaign_runs_resumes_and_reports(tmp_path, client):
     run_campaign(spec, root, client, progress=False)
     assert victim.exists()
     assert [p.stat().st_mtime_ns for p in results[1:]] == stamps[1:]
+    # the report: tidy tables and figures
+    import pandas as pd
+
+    from dem.campaign import write_report
+
+    rep = write_report(spec, root, Path(__file__).parent.parent / "docs" / "mc" / "paper-default" / "table.csv")
+    tidy = pd.read_parquet(rep / "collapses.parquet")
+    assert len(tidy) == 4 and {"t50", "model", "tau", "beta"} <= set(tidy.columns)
+    assert pd.read_csv(rep / "collapses.csv").shape == tidy.shape
+    for png in ("fig4a_arrhenius", "fig4b_delta", "phi_f_dem_vs_mc", "N_dem_vs_mc", "fig3b_lw0.300"):
+        assert (rep / f"{png}.png").stat().st_size > 5000
+    assert "Paper: Δ of order 10" in (rep / "index.md").read_text()
 
 
 def test_failures_are_reported_and_do_not_stop_the_campaign(tmp_path, client):
@@ -104,3 +116,22 @@ def test_example_specs_are_valid():
     paper = CampaignSpec.from_toml(root / "paper.toml")
     assert (len(quick.shapes), len(quick.gammas), quick.replicas) == (3, 2, 3)
     assert (len(paper.gammas), paper.replicas, paper.preset) == (6, 4, "paper")
+
+
+def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
+    import numpy as np
+    import pandas as pd
+
+    from dem.campaign import shape_table
+
+    rows = []
+    for lw, delta in ((0.2, 6.0), (0.4, 9.0)):
+        for rep in range(4):
+            for g in (1.5, 2.0, 2.5, 3.0):
+                t = np.exp(delta / g) / 30 * np.exp(rng.normal(scale=0.05))
+                rows.append({"lw": lw, "replica": rep, "gamma": g, "tau": t, "t50": 0.7 * t, "tau_censored": False,
+                             "phi_f": 0.2, "N_mean_dem": 4.0})
+    table = shape_table(pd.DataFrame(rows), 30.0)
+    for lw, delta in ((0.2, 6.0), (0.4, 9.0)):
+        r = table[table.lw == lw].iloc[0]
+        assert r.delta_tau_lo < delta < r.delta_tau_hi
