@@ -367,8 +367,78 @@ def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
                      f"{fmt(r.get('delta_t50_free_slope', np.nan))} | {r.phi_f_mean:.3f} | {fmt(r.N_dem_mean)} |")
     lines += ["", "Paper: Δ of order 10, maximal at l/w = 0.394 ± 0.045 (experiment); τ from seconds to ~1000 s "
               "for Γ = 1.2–2.5.",
-              f"This campaign: peak of Δ (from t50, weighted average near the maximum) at "
+              "This campaign: peak of Δ (from t50, weighted average near the maximum) at "
               + (f"l/w = {peak[0]:.3f} ± {peak[1]:.3f}." if peak else "— (fewer than 3 shapes)."), "",
               "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
     io.write_text(rep / "index.md", "\n".join(lines) + "\n")
     return rep
+
+
+# -------------------------------------------------------------------- SLURM
+def task_list(spec: CampaignSpec) -> list[dict]:
+    """Every run of the campaign as a self-contained task: preparations first."""
+    preps, collapses = [], []
+    for lw in spec.shapes:
+        for r in range(spec.replicas):
+            preps.append({"kind": "prepare", "lw": lw, "replica": r})
+            for g in spec.gammas:
+                collapses.append({"kind": "collapse", "lw": lw, "replica": r, "gamma": g})
+    return preps + collapses
+
+
+def run_task(spec: CampaignSpec, root, index: int) -> dict:
+    """Run task ``index`` of :func:`task_list` here (one SLURM array element)."""
+    tasks = task_list(spec)
+    if not 0 <= index < len(tasks):
+        raise InputError(f"task index must be in [0, {len(tasks) - 1}], got {index}")
+    t = tasks[index]
+    cs = spec.column(t["lw"], t["replica"])
+    prep = prepare_task(_spec_json(cs), str(root)) if t["kind"] == "prepare" else None
+    if t["kind"] == "prepare":
+        return prep
+    from .liggghts.column import _done, param_hash
+
+    prep_dir = Path(root) / f"prep-lw{cs.lw:.3f}-s{cs.seed}-{param_hash({'kind': 'prepare', 'spec': cs.normalised()})}"
+    if _done(prep_dir) is None:
+        raise InputError(f"{prep_dir}: preparation not finished; run its array task first")
+    return collapse_task({"status": "done", "run_dir": str(prep_dir), "spec": _spec_json(cs)}, t["gamma"],
+                         spec.t_collapse)
+
+
+def sbatch_script(spec: CampaignSpec, spec_path, root, partition: str | None = None, time_limit: str = "24:00:00",
+                  python: str | None = None) -> str:
+    """SLURM submission: one job array of preparations, then, per Gamma, an array of
+    collapses whose element i starts when preparation i has succeeded (aftercorr)."""
+    import shlex
+    import sys
+
+    tasks = task_list(spec)
+    n_prep = sum(t["kind"] == "prepare" for t in tasks)
+    n_g = len(spec.gammas)
+    exe = shlex.quote(python or sys.executable)
+    spec_q, root_q = shlex.quote(str(Path(spec_path).resolve())), shlex.quote(str(Path(root).resolve()))
+    part = f"#SBATCH --partition={partition}\n" if partition else ""
+    header = (f"#SBATCH --array=0-{n_prep - 1}\n#SBATCH --ntasks=1\n#SBATCH --cpus-per-task=1\n"
+              f"#SBATCH --time={time_limit}\n{part}#SBATCH --output={root_q}/slurm/%x-%A_%a.out\n")
+    run = f"{exe} -m dem.cli campaign task {spec_q} --root {root_q} --index"
+    out = [f"""#!/bin/bash
+# Submit campaign {spec.name!r}: {n_prep} preparations (one array), then {n_prep * n_g} collapses
+# ({n_g} arrays, one per Gamma); collapse i of each array starts when preparation i has succeeded
+# (aftercorr). One run per array task, one core each. Resumable: finished runs are skipped, so
+# resubmitting after a failure redoes only what is missing.
+set -euo pipefail
+mkdir -p {root_q}/slurm
+prep_id=$(sbatch --parsable <<'SLURM'
+#!/bin/bash
+#SBATCH --job-name={spec.name}-prep
+{header}{run} "$SLURM_ARRAY_TASK_ID"
+SLURM
+)"""]
+    for k, g in enumerate(spec.gammas):
+        out.append(f"""sbatch --dependency=aftercorr:${{prep_id}} <<'SLURM'
+#!/bin/bash
+#SBATCH --job-name={spec.name}-g{g:g}
+{header}{run} "$(({n_prep} + SLURM_ARRAY_TASK_ID * {n_g} + {k}))"
+SLURM""")
+    out.append('echo "submitted preparations as job ${prep_id}, and the collapses after them"')
+    return "\n".join(out) + "\n"

@@ -11,7 +11,9 @@ def add_parser(sub) -> None:
     cs = camp.add_subparsers(dest="campaign_command", required=True, parser_class=sub._parser_class)
     for name, helptext in (("run", "run (or resume) every run of the campaign"),
                            ("status", "table of runs: done, failed (with the reason), running, pending"),
-                           ("report", "tidy tables (Parquet, CSV), Delta per shape, figures and index.md")):
+                           ("report", "tidy tables (Parquet, CSV), Delta per shape, figures and index.md"),
+                           ("sbatch", "write a SLURM submission script (job arrays: preparations, then collapses)"),
+                           ("task", "run one task of the campaign by index (what a SLURM array element does)")):
         p = cs.add_parser(name, help=helptext)
         p.add_argument("spec", help="campaign spec (TOML)")
         p.add_argument("--root", default=None, help="run store (default runs/<name>)")
@@ -20,6 +22,12 @@ def add_parser(sub) -> None:
             p.add_argument("--workers", type=int, default=None,
                            help="local worker processes, one LIGGGHTS run each (default: one per core)")
             p.add_argument("--no-progress", action="store_true", help="no progress bar")
+        if name == "sbatch":
+            p.add_argument("--out", default=None, help="script path (default ROOT/submit.sh)")
+            p.add_argument("--partition", default=None, help="SLURM partition")
+            p.add_argument("--time", default="24:00:00", help="time limit per run (default 24:00:00)")
+        if name == "task":
+            p.add_argument("--index", type=int, required=True, help="task index (preparations first)")
         if name == "report":
             p.add_argument("--mc", default="docs/mc/paper-default/table.csv",
                            help="Monte Carlo sweep table.csv to compare with (default: the committed sweep)")
@@ -33,6 +41,24 @@ def run(args) -> int:
     if args.campaign_command == "status":
         print(format_status(campaign_status(spec, root)))
         return 0
+    if args.campaign_command == "sbatch":
+        from . import io
+        from .campaign import sbatch_script, task_list
+
+        out = args.out or os.path.join(root, "submit.sh")
+        io.ensure_writable_dir(os.path.dirname(os.path.abspath(out)), option="--out")
+        io.write_text(out, sbatch_script(spec, args.spec, root, args.partition, args.time))
+        os.chmod(out, 0o755)
+        print(f"{out}: {len(task_list(spec))} runs; submit with: bash {out}")
+        return 0
+    if args.campaign_command == "task":
+        import json as _json
+
+        from .campaign import run_task
+
+        rec = run_task(spec, root, args.index)
+        print(_json.dumps(rec))
+        return 0 if rec["status"] == "done" else 1
     if args.campaign_command == "report":
         from .campaign import write_report
 

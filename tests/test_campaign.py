@@ -135,3 +135,37 @@ def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
     for lw, delta in ((0.2, 6.0), (0.4, 9.0)):
         r = table[table.lw == lw].iloc[0]
         assert r.delta_tau_lo < delta < r.delta_tau_hi
+
+
+def test_sbatch_script_runs_every_task_through_a_fake_slurm(tmp_path):
+    """A stand-in ``sbatch`` records each array script; running the arrays in order
+    (preparations, then the collapses) must finish the whole campaign."""
+    import os
+    import re
+
+    spec_path = write_spec(tmp_path, "slurm")
+    root = tmp_path / "runs"
+    out = subprocess.run([sys.executable, "-m", "dem.cli", "campaign", "sbatch", str(spec_path), "--root", str(root)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "sbatch").write_text('#!/bin/bash\nn=$(ls "$FAKE_SLURM" | grep -c "sh$")\ncat > "$FAKE_SLURM/job$n.sh"\n'
+                                 'echo "$@" > "$FAKE_SLURM/job$n.args"\necho $((1000 + n))\n')
+    (fake / "sbatch").chmod(0o755)
+    jobs = tmp_path / "jobs"
+    jobs.mkdir()
+    env = {**os.environ, "PATH": f"{fake}:{os.environ['PATH']}", "FAKE_SLURM": str(jobs)}
+    sub = subprocess.run(["bash", str(root / "submit.sh")], capture_output=True, text=True, env=env, timeout=60)
+    assert sub.returncode == 0, sub.stderr
+    scripts = sorted(jobs.glob("job*.sh"))
+    assert len(scripts) == 1 + 2  # the preparations, then one array per Gamma
+    assert "aftercorr:1000" in (jobs / "job1.args").read_text()
+    for script in scripts:
+        lo, hi = map(int, re.search(r"--array=(\d+)-(\d+)", script.read_text()).groups())
+        for i in range(lo, hi + 1):
+            run = subprocess.run(["bash", str(script)], env={**env, "SLURM_ARRAY_TASK_ID": str(i)},
+                                 capture_output=True, text=True, timeout=300)
+            assert run.returncode == 0, run.stderr
+    spec = CampaignSpec.from_toml(spec_path)
+    assert [r["state"] for r in campaign_status(spec, root)] == ["done"] * 6
