@@ -112,6 +112,8 @@ def _mark_running(run_dir: Path) -> None:
 
 
 def _finish(run_dir: Path, error: str | None) -> None:
+    if not run_dir.is_dir():  # the run directory itself could not be made
+        return
     if error is None:
         (run_dir / "failed.json").unlink(missing_ok=True)
     else:
@@ -126,10 +128,11 @@ def prepare_task(spec_json: str, root: str) -> dict:
 
     d = json.loads(spec_json)
     spec = make(d["lw"], d["seed"], d["preset"], **d["params"])
-    run_dir = column.init_run(Path(root), f"prep-lw{spec.lw:.3f}-s{spec.seed}",
-                              {"kind": "prepare", "spec": spec.normalised()})
-    _mark_running(run_dir)
+    params = {"kind": "prepare", "spec": spec.normalised()}
+    run_dir = Path(root) / f"prep-lw{spec.lw:.3f}-s{spec.seed}-{column.param_hash(params)}"
     try:
+        column.init_run(Path(root), f"prep-lw{spec.lw:.3f}-s{spec.seed}", params)
+        _mark_running(run_dir)
         res = column.prepare(spec, root)
     except DemError as exc:
         _finish(run_dir, str(exc))
@@ -151,9 +154,10 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None) -> dict:
     t_c = spec.t_collapse if t_collapse is None else t_collapse
     params = {"kind": "collapse", "prep": Path(prep["run_dir"]).name, "gamma": gamma, "t_collapse": t_c,
               "dump_periods": 10, "tube_removal": "instant"}
-    run_dir = column.init_run(Path(prep["run_dir"]), f"collapse-g{gamma:.3f}", params)
-    _mark_running(run_dir)
+    run_dir = Path(prep["run_dir"]) / f"collapse-g{gamma:.3f}-{column.param_hash(params)}"
     try:
+        column.init_run(Path(prep["run_dir"]), f"collapse-g{gamma:.3f}", params)
+        _mark_running(run_dir)
         column.collapse(prep["run_dir"], spec, gamma, t_c)
     except DemError as exc:
         _finish(run_dir, str(exc))

@@ -65,6 +65,11 @@ def execute(run_dir: Path, deck: str, binary: str | None = None, timeout: float 
     stdbuf = shutil.which("stdbuf")
     if stdbuf:
         args = [stdbuf, "-oL", "-eL"] + args
+    # and it must not outlive us: if the Python process (a campaign worker, say)
+    # is killed, the kernel kills LIGGGHTS too
+    setpriv = shutil.which("setpriv")
+    if setpriv:
+        args = [setpriv, "--pdeathsig", "KILL"] + args
     from .. import io
 
     io.write_json(run_dir / "software.json", {**io.provenance(), "liggghts": binary_version(exe), "binary": exe})
