@@ -124,14 +124,15 @@ def _finish(run_dir: Path, error: str | None) -> None:
 def prepare_task(spec_json: str, root: str) -> dict:
     """Prepare one column (runs on a worker).  Never raises: failures are records."""
     from .liggghts import column
+    from .store import init_run, param_hash
     from .liggghts.protocol import column_spec as make
 
     d = json.loads(spec_json)
     spec = make(d["lw"], d["seed"], d["preset"], **d["params"])
     params = {"kind": "prepare", "spec": spec.normalised()}
-    run_dir = Path(root) / f"prep-lw{spec.lw:.3f}-s{spec.seed}-{column.param_hash(params)}"
+    run_dir = Path(root) / f"prep-lw{spec.lw:.3f}-s{spec.seed}-{param_hash(params)}"
     try:
-        column.init_run(Path(root), f"prep-lw{spec.lw:.3f}-s{spec.seed}", params)
+        init_run(Path(root), f"prep-lw{spec.lw:.3f}-s{spec.seed}", params)
         _mark_running(run_dir)
         res = column.prepare(spec, root)
     except DemError as exc:
@@ -144,6 +145,7 @@ def prepare_task(spec_json: str, root: str) -> dict:
 def collapse_task(prep: dict, gamma: float, t_collapse: float | None) -> dict:
     """Collapse a prepared column at gamma (runs on a worker)."""
     from .liggghts import column
+    from .store import init_run, param_hash
     from .liggghts.protocol import column_spec as make
 
     if prep["status"] != "done":
@@ -154,9 +156,9 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None) -> dict:
     t_c = spec.t_collapse if t_collapse is None else t_collapse
     params = {"kind": "collapse", "prep": Path(prep["run_dir"]).name, "gamma": gamma, "t_collapse": t_c,
               "dump_periods": 10, "tube_removal": "instant"}
-    run_dir = Path(prep["run_dir"]) / f"collapse-g{gamma:.3f}-{column.param_hash(params)}"
+    run_dir = Path(prep["run_dir"]) / f"collapse-g{gamma:.3f}-{param_hash(params)}"
     try:
-        column.init_run(Path(prep["run_dir"]), f"collapse-g{gamma:.3f}", params)
+        init_run(Path(prep["run_dir"]), f"collapse-g{gamma:.3f}", params)
         _mark_running(run_dir)
         column.collapse(prep["run_dir"], spec, gamma, t_c)
     except DemError as exc:
@@ -180,7 +182,7 @@ def run_campaign(spec: CampaignSpec, root, client, progress: bool = True) -> lis
     from distributed import as_completed
     from tqdm import tqdm
 
-    from .liggghts.column import param_hash
+    from .store import param_hash
 
     root = io.ensure_writable_dir(root, option="campaign directory")
     futures = []
@@ -215,7 +217,7 @@ def run_campaign(spec: CampaignSpec, root, client, progress: bool = True) -> lis
 
 def campaign_status(spec: CampaignSpec, root) -> list[dict]:
     """One row per expected run: done, failed (with the reason), running or pending."""
-    from .liggghts.column import param_hash
+    from .store import param_hash
 
     root = Path(root)
     rows = []
@@ -400,7 +402,7 @@ def run_task(spec: CampaignSpec, root, index: int) -> dict:
     prep = prepare_task(_spec_json(cs), str(root)) if t["kind"] == "prepare" else None
     if t["kind"] == "prepare":
         return prep
-    from .liggghts.column import _done, param_hash
+    from .store import done as _done, param_hash
 
     prep_dir = Path(root) / f"prep-lw{cs.lw:.3f}-s{cs.seed}-{param_hash({'kind': 'prepare', 'spec': cs.normalised()})}"
     if _done(prep_dir) is None:

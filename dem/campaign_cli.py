@@ -74,7 +74,7 @@ def run(args) -> int:
         n = args.workers or os.cpu_count() or 1
         if n < 1:
             raise InputError(f"workers must be >= 1, got {n}")
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
         client = Client(cluster)
     try:
         records = run_campaign(spec, root, client, progress=not args.no_progress)

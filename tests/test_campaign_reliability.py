@@ -80,7 +80,7 @@ def test_a_worker_that_dies_mid_run_does_not_lose_the_campaign(tmp_path):
 
     spec = CampaignSpec.from_toml(write_spec(tmp_path, "worker"))
     root = tmp_path / "runs"
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       host="127.0.0.1") as cluster, Client(cluster) as client:
         out = {}
         t = threading.Thread(target=lambda: out.setdefault("records", run_campaign(spec, root, client, False)))
@@ -110,7 +110,7 @@ def test_a_corrupted_record_fails_that_run_only(tmp_path):
 
     spec = CampaignSpec.from_toml(write_spec(tmp_path, "corrupt"))
     root = tmp_path / "runs"
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       host="127.0.0.1") as cluster, Client(cluster) as client:
         run_campaign(spec, root, client, False)
         victim = sorted(root.glob("prep-*/collapse-*"))[0]

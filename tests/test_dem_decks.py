@@ -92,7 +92,7 @@ def test_sphere_chain_spacing_and_joints():
 
 def test_run_hash_is_stable_and_number_type_blind(tmp_path):
     from dem.errors import InputError
-    from dem.liggghts.column import init_run, param_hash
+    from dem.store import init_run, param_hash
 
     assert param_hash({"gamma": 2, "spec": {"seed": 1}}) == param_hash({"spec": {"seed": 1.0}, "gamma": 2.0})
     assert param_hash({"gamma": 2}) != param_hash({"gamma": 2.5})

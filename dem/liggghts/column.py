@@ -8,8 +8,6 @@ rerun therefore skips finished work, and a run killed half-way is redone.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import re
 import shutil
@@ -24,55 +22,12 @@ from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
 from .poses import column_entanglement, fit_poses
-from .protocol import G, GAMMA_RANGE, ColumnSpec, as_floats
+from ..store import done as _done, init_run
+from .protocol import G, GAMMA_RANGE, ColumnSpec
 from .runner import LiggghtsOutputError, binary_version, execute, resolve_binary
 
 PREP_DECK = "prepare.in"
 COLLAPSE_DECK = "collapse.in"
-
-
-def param_hash(params: dict) -> str:
-    """Stable hash of normalised parameters (ints and floats of equal value hash alike)."""
-    text = json.dumps(_normalise(params), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def _normalise(obj):
-    if isinstance(obj, dict):
-        return {str(k): _normalise(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_normalise(v) for v in obj]
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
-        return obj
-    if isinstance(obj, (int, float, np.integer, np.floating)):
-        v = float(obj)
-        return repr(round(v, 12))  # floats and ints of equal value, formatted alike
-    return obj
-
-
-def init_run(root: Path, prefix: str, params: dict) -> Path:
-    """Create (or find) the run directory for ``params``; check its record."""
-    run_dir = Path(root) / f"{prefix}-{param_hash(params)}"
-    record = run_dir / "params.json"
-    if record.exists():
-        try:
-            stored = io.read_json(record)
-        except (OSError, ValueError):
-            stored = None
-        if stored is None or param_hash(stored) != param_hash(params):
-            raise InputError(f"{run_dir}: params.json does not match the directory's name (corrupted or edited); "
-                             "move the directory away to recompute")
-    else:
-        io.ensure_writable_dir(run_dir, option="run directory")
-        io.write_json(record, as_floats(params))
-    return run_dir
-
-
-def _done(run_dir: Path):
-    try:
-        return io.read_json(run_dir / "result.json")
-    except (OSError, ValueError):
-        return None
 
 
 # -------------------------------------------------------------- preparation

@@ -10,9 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, replace
 
-import numpy as np
-
 from ..errors import InputError
+from ..store import as_floats
 from ..geometry import LW_RANGE, u_particle
 
 G = 9.81
@@ -117,20 +116,6 @@ class ColumnSpec:
     def normalised(self) -> dict:
         """Parameters as plain JSON types (floats for every number)."""
         return as_floats(asdict(self))
-
-
-def as_floats(obj):
-    """A copy of nested dicts/lists with every number (not bool) as a float, so that
-    an int and a float of the same value are recorded, and hashed, alike."""
-    if isinstance(obj, dict):
-        return {k: as_floats(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [as_floats(v) for v in obj]
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
-        return obj
-    if isinstance(obj, (int, float, np.integer, np.floating)):
-        return float(obj)
-    return obj
 
 
 def _in_range(name, value, lo, hi):

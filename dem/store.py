@@ -1,0 +1,77 @@
+"""The run store (after signac's job model), kept light to import.
+
+A run directory is named by a hash of its normalised parameters and holds
+them as ``params.json``; initialisation is idempotent; a run is done when its
+``result.json`` exists (written last, atomically).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import io
+from .errors import InputError
+
+
+def param_hash(params: dict) -> str:
+    """Stable hash of normalised parameters (ints and floats of equal value hash alike)."""
+    text = json.dumps(_normalise(params), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _normalise(obj):
+    if isinstance(obj, dict):
+        return {str(k): _normalise(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_normalise(v) for v in obj]
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, (int, float, np.integer, np.floating)):
+        v = float(obj)
+        return repr(round(v, 12))  # floats and ints of equal value, formatted alike
+    return obj
+
+
+def init_run(root: Path, prefix: str, params: dict) -> Path:
+    """Create (or find) the run directory for ``params``; check its record."""
+    run_dir = Path(root) / f"{prefix}-{param_hash(params)}"
+    record = run_dir / "params.json"
+    if record.exists():
+        try:
+            stored = io.read_json(record)
+        except (OSError, ValueError):
+            stored = None
+        if stored is None or param_hash(stored) != param_hash(params):
+            raise InputError(f"{run_dir}: params.json does not match the directory's name (corrupted or edited); "
+                             "move the directory away to recompute")
+    else:
+        io.ensure_writable_dir(run_dir, option="run directory")
+        io.write_json(record, as_floats(params))
+    return run_dir
+
+
+def done(run_dir: Path):
+    """The run's result record, or None if it has not finished."""
+    try:
+        return io.read_json(run_dir / "result.json")
+    except (OSError, ValueError):
+        return None
+
+
+
+
+def as_floats(obj):
+    """A copy of nested dicts/lists with every number (not bool) as a float, so that
+    an int and a float of the same value are recorded, and hashed, alike."""
+    if isinstance(obj, dict):
+        return {k: as_floats(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [as_floats(v) for v in obj]
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, (int, float, np.integer, np.floating)):
+        return float(obj)
+    return obj
