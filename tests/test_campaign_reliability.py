@@ -119,3 +119,19 @@ def test_a_corrupted_record_fails_that_run_only(tmp_path):
         records = run_campaign(spec, root, client, False)
     failed = [r for r in records if r["status"] == "failed"]
     assert len(failed) == 1 and "params.json does not match" in failed[0]["error"]
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_finished_results(tmp_path):
+    spec_path = write_spec(tmp_path, "ctrlc")
+    root = tmp_path / "runs"
+    cmd = [sys.executable, "-m", "dem.cli", "campaign", "run", str(spec_path), "--root", str(root), "--workers", "2",
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert wait_for(lambda: any(root.glob("**/result.json")) and liggghts_in(root))
+    proc.send_signal(signal.SIGINT)  # what Ctrl-C sends to the driver
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert "interrupted" in err and "Traceback" not in err
+    assert wait_for(lambda: not liggghts_in(root), timeout=30), "LIGGGHTS outlived Ctrl-C"
+    spec = CampaignSpec.from_toml(spec_path)
+    assert any(r["state"] == "done" for r in campaign_status(spec, root))
