@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup liggghts demo test bench bench-dem clean clean-cache
+.PHONY: setup liggghts demo test bench bench-dem bench-campaign clean clean-cache
 
 setup: $(STAMP) liggghts
 
@@ -37,6 +37,9 @@ bench: $(STAMP)
 
 bench-dem: setup
 	$(BIN)/python benchmarks/bench_dem.py
+
+bench-campaign: setup
+	$(BIN)/python benchmarks/bench_campaign.py
 
 clean-cache:  ## drop compiled Numba kernels (needed after editing dem/mc/kernels.py: Numba does not track inlined helpers)
 	find dem -name "*.nbi" -delete -o -name "*.nbc" -delete
