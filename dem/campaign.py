@@ -124,15 +124,14 @@ def _finish(run_dir: Path, error: str | None) -> None:
 def prepare_task(spec_json: str, root: str) -> dict:
     """Prepare one column (runs on a worker).  Never raises: failures are records."""
     from .liggghts import column
-    from .store import init_run, param_hash
     from .liggghts.protocol import column_spec as make
+    from .store import init_run, prepare_dir, prepare_params, prepare_prefix
 
     d = json.loads(spec_json)
     spec = make(d["lw"], d["seed"], d["preset"], **d["params"])
-    params = {"kind": "prepare", "spec": spec.normalised()}
-    run_dir = Path(root) / f"prep-lw{spec.lw:.3f}-s{spec.seed}-{param_hash(params)}"
+    run_dir = prepare_dir(root, spec)
     try:
-        init_run(Path(root), f"prep-lw{spec.lw:.3f}-s{spec.seed}", params)
+        init_run(Path(root), prepare_prefix(spec), prepare_params(spec))
         _mark_running(run_dir)
         res = column.prepare(spec, root)
     except DemError as exc:
@@ -145,7 +144,7 @@ def prepare_task(spec_json: str, root: str) -> dict:
 def collapse_task(prep: dict, gamma: float, t_collapse: float | None) -> dict:
     """Collapse a prepared column at gamma (runs on a worker)."""
     from .liggghts import column
-    from .store import init_run, param_hash
+    from .store import collapse_dir, collapse_params, collapse_prefix, init_run
     from .liggghts.protocol import column_spec as make
 
     if prep["status"] != "done":
@@ -154,11 +153,9 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None) -> dict:
     d = json.loads(prep["spec"])
     spec = make(d["lw"], d["seed"], d["preset"], **d["params"])
     t_c = spec.t_collapse if t_collapse is None else t_collapse
-    params = {"kind": "collapse", "prep": Path(prep["run_dir"]).name, "gamma": gamma, "t_collapse": t_c,
-              "dump_periods": 10, "tube_removal": "instant"}
-    run_dir = Path(prep["run_dir"]) / f"collapse-g{gamma:.3f}-{param_hash(params)}"
+    run_dir = collapse_dir(prep["run_dir"], gamma, t_c)
     try:
-        init_run(Path(prep["run_dir"]), f"collapse-g{gamma:.3f}", params)
+        init_run(Path(prep["run_dir"]), collapse_prefix(gamma), collapse_params(Path(prep["run_dir"]).name, gamma, t_c))
         _mark_running(run_dir)
         column.collapse(prep["run_dir"], spec, gamma, t_c)
     except DemError as exc:
@@ -217,21 +214,19 @@ def run_campaign(spec: CampaignSpec, root, client, progress: bool = True) -> lis
 
 def campaign_status(spec: CampaignSpec, root) -> list[dict]:
     """One row per expected run: done, failed (with the reason), running or pending."""
-    from .store import param_hash
+    from .store import collapse_dir, prepare_dir
 
     root = Path(root)
     rows = []
     for lw in spec.shapes:
         for r in range(spec.replicas):
             cs = spec.column(lw, r)
-            prep_dir = root / f"prep-lw{cs.lw:.3f}-s{cs.seed}-{param_hash({'kind': 'prepare', 'spec': cs.normalised()})}"
+            prep_dir = prepare_dir(root, cs)
             prep_state = _state(prep_dir)
             rows.append({"kind": "prepare", "lw": lw, "replica": r, "gamma": None, **prep_state})
             t_c = cs.t_collapse if spec.t_collapse is None else spec.t_collapse
             for g in spec.gammas:
-                params = {"kind": "collapse", "prep": prep_dir.name, "gamma": g, "t_collapse": t_c,
-                          "dump_periods": 10, "tube_removal": "instant"}
-                d = prep_dir / f"collapse-g{g:.3f}-{param_hash(params)}"
+                d = collapse_dir(prep_dir, g, t_c)
                 state = _state(d)
                 if prep_state["state"] == "failed" and state["state"] == "pending":
                     state = {"state": "failed", "reason": "its preparation failed", "run_dir": str(d)}
@@ -402,9 +397,9 @@ def run_task(spec: CampaignSpec, root, index: int) -> dict:
     prep = prepare_task(_spec_json(cs), str(root)) if t["kind"] == "prepare" else None
     if t["kind"] == "prepare":
         return prep
-    from .store import done as _done, param_hash
+    from .store import done as _done, prepare_dir
 
-    prep_dir = Path(root) / f"prep-lw{cs.lw:.3f}-s{cs.seed}-{param_hash({'kind': 'prepare', 'spec': cs.normalised()})}"
+    prep_dir = prepare_dir(root, cs)
     if _done(prep_dir) is None:
         raise InputError(f"{prep_dir}: preparation not finished; run its array task first")
     return collapse_task({"status": "done", "run_dir": str(prep_dir), "spec": _spec_json(cs)}, t["gamma"],

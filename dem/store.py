@@ -75,3 +75,35 @@ def as_floats(obj):
     if isinstance(obj, (int, float, np.integer, np.floating)):
         return float(obj)
     return obj
+
+
+# the two kinds of DEM run: one place for their parameters and directory names
+def prepare_params(spec) -> dict:
+    """Parameters that name a preparation run (``spec``: a ColumnSpec)."""
+    return {"kind": "prepare", "spec": spec.normalised()}
+
+
+def prepare_prefix(spec) -> str:
+    return f"prep-lw{spec.lw:.3f}-s{spec.seed}"
+
+
+def prepare_dir(root, spec) -> Path:
+    return Path(root) / f"{prepare_prefix(spec)}-{param_hash(prepare_params(spec))}"
+
+
+def collapse_params(prep_name: str, gamma: float, t_collapse: float, dump_periods: int = 10,
+                    tube_removal: str = "instant") -> dict:
+    """Parameters that name a collapse run of the preparation ``prep_name``."""
+    return {"kind": "collapse", "prep": prep_name, "gamma": gamma, "t_collapse": t_collapse,
+            "dump_periods": dump_periods, "tube_removal": tube_removal}
+
+
+def collapse_prefix(gamma: float) -> str:
+    return f"collapse-g{gamma:.3f}"
+
+
+def collapse_dir(prep_dir, gamma: float, t_collapse: float, dump_periods: int = 10,
+                 tube_removal: str = "instant") -> Path:
+    prep_dir = Path(prep_dir)
+    params = collapse_params(prep_dir.name, gamma, t_collapse, dump_periods, tube_removal)
+    return prep_dir / f"{collapse_prefix(gamma)}-{param_hash(params)}"

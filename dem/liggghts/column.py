@@ -22,7 +22,7 @@ from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
 from .poses import column_entanglement, fit_poses
-from ..store import done as _done, init_run
+from ..store import collapse_params, collapse_prefix, done as _done, init_run, prepare_params, prepare_prefix
 from .protocol import G, GAMMA_RANGE, ColumnSpec
 from .runner import LiggghtsOutputError, binary_version, execute, resolve_binary
 
@@ -102,8 +102,7 @@ def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str
             timeout: float | None = None) -> dict:
     """Prepare (or reuse) the column for ``spec``; returns its result record."""
     exe = resolve_binary(binary)
-    params = {"kind": "prepare", "spec": spec.normalised()}
-    run_dir = init_run(Path(root), f"prep-lw{spec.lw:.3f}-s{spec.seed}", params)
+    run_dir = init_run(Path(root), prepare_prefix(spec), prepare_params(spec))
     done = _done(run_dir)
     if done is not None and (run_dir / "column.restart").exists():
         return done
@@ -211,9 +210,8 @@ def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None 
     prep = _done(prep_dir)
     if prep is None:
         raise InputError(f"{prep_dir}: not a finished preparation (no result.json)")
-    params = {"kind": "collapse", "prep": prep_dir.name, "gamma": gamma, "t_collapse": t_collapse,
-              "dump_periods": dump_periods, "tube_removal": tube_removal}
-    run_dir = init_run(prep_dir, f"collapse-g{gamma:.3f}", params)
+    params = collapse_params(prep_dir.name, gamma, t_collapse, dump_periods, tube_removal)
+    run_dir = init_run(prep_dir, collapse_prefix(gamma), params)
     done = _done(run_dir)
     if done is not None:
         return done
