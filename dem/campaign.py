@@ -10,6 +10,8 @@ A campaign spec is a TOML file::
     replicas = 3                # replica r is prepared with seed = seed + r
     seed = 1
     t_collapse = 1.0            # optional: seconds after the ramp (preset default otherwise)
+    store = "runs/study"        # optional: run store (default runs/<name>); campaigns that share a store
+                                # share every identical run (same parameters, same hash)
     [overrides]                 # optional: any column parameter, e.g. youngs = 1e8, friction = 0.3
     friction = 0.5
 
@@ -38,7 +40,7 @@ from . import io
 from .errors import DemError, InputError
 from .liggghts.protocol import GAMMA_RANGE, column_spec
 
-SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "overrides"}
+SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "overrides", "store"}
 
 
 @dataclass
@@ -52,6 +54,7 @@ class CampaignSpec:
     seed: int = 1
     t_collapse: float | None = None
     overrides: dict = field(default_factory=dict)
+    store: str | None = None
 
     @classmethod
     def from_toml(cls, path) -> "CampaignSpec":
@@ -81,7 +84,8 @@ class CampaignSpec:
                    gammas=[float(g) for g in data["gammas"]], preset=data.get("preset", "quick"),
                    f=float(data.get("f", 30.0)), replicas=int(data.get("replicas", 1)), seed=int(data.get("seed", 1)),
                    t_collapse=None if data.get("t_collapse") is None else float(data["t_collapse"]),
-                   overrides=dict(data.get("overrides", {})))
+                   overrides=dict(data.get("overrides", {})),
+                   store=None if data.get("store") is None else str(data["store"]))
         spec.validate()
         return spec
 
@@ -98,6 +102,10 @@ class CampaignSpec:
             raise InputError(f"t_collapse must be > 0 s, got {self.t_collapse!r}")
         for lw in self.shapes:  # validates lw, f, preset and every override
             self.column(lw, 0)
+
+    def root(self, root=None) -> Path:
+        """The run store: ``root`` if given, else the spec's ``store``, else ``runs/<name>``."""
+        return Path(root or self.store or os.path.join("runs", self.name))
 
     def column(self, lw: float, replica: int):
         from .column_cli import parse_overrides

@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
                            ("task", "run one task of the campaign by index (what a SLURM array element does)")):
         p = cs.add_parser(name, help=helptext)
         p.add_argument("spec", help="campaign spec (TOML)")
-        p.add_argument("--root", default=None, help="run store (default runs/<name>)")
+        p.add_argument("--root", default=None, help="run store (default: the spec's store, else runs/<name>)")
         if name == "run":
             p.add_argument("--scheduler", default=None, help="address of an existing dask.distributed scheduler")
             p.add_argument("--workers", type=int, default=None,
@@ -37,7 +37,7 @@ def run(args) -> int:
     from .campaign import CampaignSpec, campaign_status, format_status, run_campaign
 
     spec = CampaignSpec.from_toml(args.spec)
-    root = args.root or os.path.join("runs", spec.name)
+    root = spec.root(args.root)
     if args.campaign_command == "status":
         print(format_status(campaign_status(spec, root)))
         return 0

@@ -14,7 +14,7 @@ import math
 import warnings
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize, special, stats
 
 from .fits import Estimate, fit_proportional
 
@@ -128,4 +128,99 @@ def fit_arrhenius(gamma, tau, f: float, level: float = 0.95) -> dict:
             "delta": _estimate(res.slope, res.stderr, dof, level),
             "intercept": _estimate(res.intercept, res.intercept_stderr, dof, level),
         }
+    return out
+
+
+def fit_arrhenius_censored(gamma, t, censored, f: float, level: float = 0.95) -> dict:
+    """Activation from collapse times that may be right-censored.
+
+    ln(f t) = a + Delta' / Gamma + e,  e ~ Normal(0, sigma^2), fitted by maximum
+    likelihood (a Tobit model): an uncensored run contributes its density, a
+    censored one (t is then the record length, and the true time is longer)
+    the probability of exceeding it.  Also the paper's form with a = 0.  The
+    intervals come from the profile likelihood, with the small-sample threshold
+    (n/2) ln(1 + t^2/dof) that makes them the exact Student-t intervals when
+    nothing is censored (dof = uncensored runs - parameters).
+
+    Returns ``{"free": {"delta", "intercept", "sigma"}, "origin": {"delta", "sigma"},
+    "n", "n_censored"}`` with :class:`Estimate` values (``se`` = half the
+    interval / z), or ``None`` entries where the data cannot constrain them
+    (fewer than 2 Gamma values, or every run censored).
+    """
+    g = np.asarray(gamma, float)
+    y = np.log(f * np.asarray(t, float))
+    c = np.asarray(censored, bool)
+    x = 1.0 / g
+    n, nc = len(x), int(c.sum())
+    out = {"free": None, "origin": None, "n": n, "n_censored": nc}
+    if n - nc < 2 or len(np.unique(x)) < 2:
+        return out
+    z = stats.norm.ppf(0.5 + level / 2)
+    half_log_2pi = 0.5 * math.log(2 * math.pi)
+
+    def nll(theta, free):
+        a, slope, log_s = (theta if free else (0.0, theta[0], theta[1]))
+        r = (y - a - slope * x) / math.exp(log_s)
+        ru = r[~c]
+        return float(np.sum(0.5 * ru * ru + half_log_2pi + log_s) - np.sum(special.log_ndtr(-r[c])))
+
+    def fit(free, fixed=None):
+        """Minimise; ``fixed`` = (index, value) holds one parameter."""
+        lin = stats.linregress(x, y) if free else None
+        start = [lin.intercept, lin.slope, math.log(max(np.std(y), 0.05))] if free else \
+            [float(np.sum(x * y) / np.sum(x * x)), math.log(max(np.std(y), 0.05))]
+        if fixed is None:
+            r = optimize.minimize(nll, start, args=(free,), method="BFGS")
+            r = optimize.minimize(nll, r.x, args=(free,), method="Nelder-Mead",
+                                  options={"xatol": 1e-8, "fatol": 1e-10, "maxiter": 20000})
+            return r.x, r.fun
+        k, v = fixed
+        rest = [s for i, s in enumerate(start) if i != k]
+
+        def sub(th):
+            full = list(th)
+            full.insert(k, v)
+            return nll(full, free)
+        r = optimize.minimize(sub, rest, method="BFGS")
+        return r.x, r.fun
+
+    def profile_interval(free, k, best, best_nll):
+        """Where the profile NLL rises by q either side of best[k]."""
+        def excess(v):
+            return fit(free, (k, v))[1] - best_nll - q
+        lo = hi = None
+        for sign in (-1, 1):
+            step = max(abs(best[k]) * 0.1, 0.5)
+            v = best[k]
+            for _ in range(60):
+                nv = v + sign * step
+                if excess(nv) > 0:
+                    root = optimize.brentq(excess, min(v, nv), max(v, nv), xtol=1e-6)
+                    if sign < 0:
+                        lo = root
+                    else:
+                        hi = root
+                    break
+                v, step = nv, step * 1.6
+        return lo, hi
+
+    def estimate(value, lo, hi):
+        lo_v = -math.inf if lo is None else lo
+        hi_v = math.inf if hi is None else hi
+        se = (hi_v - lo_v) / (2 * z) if lo is not None and hi is not None else math.inf
+        return Estimate(float(value), float(se), float(lo_v), float(hi_v), level, n - nc)
+
+    for free, key, names in ((True, "free", ("intercept", "delta")), (False, "origin", ("delta",))):
+        dof = n - nc - (3 if free else 2) + 1  # the regression's dof (sigma not counted)
+        if dof < 1:
+            continue
+        tq = stats.t.ppf(0.5 + level / 2, dof)
+        q = 0.5 * (n - nc) * math.log1p(tq * tq / dof)
+        best, best_nll = fit(free)
+        res = {}
+        for k, name in enumerate(names):
+            lo, hi = profile_interval(free, k, best, best_nll)
+            res[name] = estimate(best[k], lo, hi)
+        res["sigma"] = float(math.exp(best[-1]))
+        out[key] = res
     return out

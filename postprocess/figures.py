@@ -120,10 +120,9 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
 
 
 def collapse_figure(run_dirs, out: Path, title: str = "") -> Path:
-    """Fig. 3b: h/h0 against t (from the end of the ramp) for each collapse run,
-    with its fitted curve.  ``run_dirs``: collapse run directories."""
-    import pandas as pd
-
+    """Fig. 3b: h/h0 against t (from the start of the vibration) for each
+    collapse run, with its fitted curve.  ``run_dirs``: collapse run directories."""
+    from dem.liggghts.column import load_collapse
     from postprocess.collapse import stretched_exponential, stretched_exponential_floor
 
     plt = _plt()
@@ -131,7 +130,8 @@ def collapse_figure(run_dirs, out: Path, title: str = "") -> Path:
     runs = []
     for d in run_dirs:
         d = Path(d)
-        runs.append((io.read_json(d / "result.json"), pd.read_csv(d / "h.csv")))
+        h, fit = load_collapse(d)
+        runs.append(({**io.read_json(d / "result.json"), **fit}, h))
     for k, (res, h) in enumerate(sorted(runs, key=lambda r: r[0]["gamma"])):
         color = f"C{k}"
         ax.plot(h.t, h.h_over_h0, ".", ms=3, color=color, label=fr"$\Gamma$ = {res['gamma']:g}")
@@ -144,7 +144,7 @@ def collapse_figure(run_dirs, out: Path, title: str = "") -> Path:
         lab = fr"$\tau$ = {tau:.2g} s, $\beta$ = {res['beta']:.2f}" + (" (floor)" if res["model"] == "floor" else "")
         ax.plot(t, fit, "-", color=color, lw=1, label=lab + (" (censored)" if res["tau"] is None else ""))
     ax.axhline(0.5, color="0.7", lw=0.8, ls=":")
-    ax.set_xlabel("t after the ramp / s")
+    ax.set_xlabel("t from the start of the vibration / s")
     ax.set_ylabel(r"$h/h_0$ (period average)")
     ax.set_title(title or "Column collapse (Fig. 3b)")
     ax.legend(frameon=False, fontsize=7)

@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from postprocess.collapse import fit_arrhenius, fit_collapse, stretched_exponential, time_to_fraction
 
@@ -52,3 +53,59 @@ def test_arrhenius_recovers_delta(rng):
     assert fit["delta"].halfwidth < 0.3
     free = fit["free"]
     assert free["intercept"].ci_low < 0 < free["intercept"].ci_high
+
+
+def _tobit_sample(rng, a, delta, sigma, f, t_max, gammas, reps):
+    g = np.repeat(gammas, reps)
+    t = np.exp(a + delta / g + sigma * rng.standard_normal(len(g))) / f
+    cens = t > t_max
+    return g, np.where(cens, t_max, t), cens
+
+
+def test_arrhenius_censored_without_censoring_is_least_squares():
+    from postprocess.collapse import fit_arrhenius_censored
+
+    rng = np.random.default_rng(4)
+    g, t, c = _tobit_sample(rng, 1.0, 3.0, 0.2, 30.0, np.inf, [1.5, 2.0, 3.0], 4)
+    fit = fit_arrhenius_censored(g, t, c, 30.0)
+    ols = stats.linregress(1 / g, np.log(30 * t))
+    assert fit["n_censored"] == 0
+    assert fit["free"]["delta"].value == pytest.approx(ols.slope, rel=1e-4)
+    assert fit["free"]["intercept"].value == pytest.approx(ols.intercept, abs=1e-4)
+    half = stats.t.ppf(0.975, len(g) - 2) * ols.stderr  # the exact Student-t interval
+    assert fit["free"]["delta"].ci_low == pytest.approx(ols.slope - half, rel=1e-3)
+    assert fit["free"]["delta"].ci_high == pytest.approx(ols.slope + half, rel=1e-3)
+    # through the origin: the ML slope is the least-squares one
+    x, y = 1 / g, np.log(30 * t)
+    assert fit["origin"]["delta"].value == pytest.approx(np.sum(x * y) / np.sum(x * x), rel=1e-4)
+
+
+@pytest.mark.slow
+def test_arrhenius_censored_recovers_known_parameters_with_coverage():
+    """Synthetic activated data, censored at 2 s like a short DEM record: the
+    95 % profile interval of Delta' covers the truth in ~95 % of trials, while
+    dropping censored runs biases the slope low."""
+    from postprocess.collapse import fit_arrhenius_censored
+
+    rng = np.random.default_rng(11)
+    a, delta, sigma, f, t_max = -1.0, 8.0, 0.3, 30.0, 2.0
+    hits, est, naive = 0, [], []
+    trials = 200
+    for _ in range(trials):
+        g, t, c = _tobit_sample(rng, a, delta, sigma, f, t_max, [1.5, 2.0, 2.5, 3.0], 3)
+        fit = fit_arrhenius_censored(g, t, c, f)
+        d = fit["free"]["delta"]
+        hits += d.ci_low <= delta <= d.ci_high
+        est.append(d.value)
+        ok = ~c
+        naive.append(stats.linregress(1 / g[ok], np.log(f * t[ok])).slope)
+    assert 0.90 <= hits / trials <= 0.99
+    assert abs(np.median(est) - delta) < 0.25
+    assert np.median(naive) < delta - 0.4  # what dropping the censored runs would report (~20 % censored)
+
+
+def test_arrhenius_censored_refuses_unconstrained_data():
+    from postprocess.collapse import fit_arrhenius_censored
+
+    fit = fit_arrhenius_censored([1.5, 2.0, 3.0], [2.0, 2.0, 0.5], [True, True, False], 30.0)
+    assert fit["free"] is None and fit["origin"] is None and fit["n_censored"] == 2

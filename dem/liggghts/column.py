@@ -255,7 +255,6 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
     Needs only the run directory (its ``timing.json``) and the preparation's
     record, so a run can be refitted without running LIGGGHTS again.
     """
-    from postprocess.collapse import fit_collapse
     from postprocess.vtk import read_ave_time
 
     run_dir = Path(run_dir)
@@ -282,20 +281,37 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
         raise LiggghtsOutputError(f"{run_dir}: blow-up or runaway pile: {n0 - bodies_end} of {n0} bodies lost "
                                   "(enlarge plate_half_width if the pile spreads off the plate)")
     h0 = float(phase[0, 1])  # at rest, tube removed, before the first cycle
-    t = (mean[:, 0] - t0_step) * dt - ramp
+    t = (mean[:, 0] - t0_step) * dt  # from the start of the vibration (the ramp included)
     y = mean[:, 1] * present / n0 / h0  # lost bodies count as fully collapsed (height 0)
-    keep = t >= 0
-    fit = fit_collapse(t[keep], y[keep])
     import pandas as pd
 
-    t_phase = (phase[:, 0] - t0_step) * dt - ramp
+    t_phase = (phase[:, 0] - t0_step) * dt
     series = pd.DataFrame({"t": t, "h_over_h0": y})
     series["h_phase_over_h0"] = np.interp(t, t_phase, phase[:, 1] * phase[:, 2] / n0 / h0)
     series["bodies"] = present
     io.write_csv(run_dir / "h.csv", series)
     write_pvd(run_dir / "frames.pvd", sorted((run_dir / "frames").glob("f_*.vtu")), t0_step, dt)
+    fit = collapse_fit(series)
     return {
-        "lw": tm["lw"], "gamma": tm["gamma"], "f": tm["f"],
+        "lw": tm["lw"], "gamma": tm["gamma"], "f": tm["f"], "ramp": ramp, **fit,
+        "phi_f": prep["phi_f"], "bodies": prep["bodies"], "lost_bodies": prep["bodies"] - bodies_end,
+        "N_mean_dem": prep.get("N_mean_dem"),
+        "h0": h0, "sim_seconds": (stop_step - t0_step) * dt,
+        "stopped_early": stop_step - t0_step < tm["collapse_steps"],
+        "run_dir": str(run_dir),
+    }
+
+
+def collapse_fit(series) -> dict:
+    """Fit of h/h0 against t (s from the start of the vibration, the ramp
+    included, as in the experiment) as JSON-ready numbers.  ``series`` is the
+    ``h.csv`` table of a collapse run (columns t, h_over_h0)."""
+    from postprocess.collapse import fit_collapse
+
+    t, y = series["t"].to_numpy(), series["h_over_h0"].to_numpy()
+    keep = t >= 0
+    fit = fit_collapse(t[keep], y[keep])
+    return {
         # a column that has not fallen to 1/e by the end only bounds tau from below
         "tau": None if fit["tau_censored"] else fit["tau"].value,
         "tau_ci": None if fit["tau_censored"] else [fit["tau"].ci_low, fit["tau"].ci_high],
@@ -305,9 +321,20 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
         "floor_ci": None if fit["floor"] is None else [fit["floor"].ci_low, fit["floor"].ci_high],
         "t50": fit["t50"], "t50_data": fit["t50_data"], "model": fit["model"], "collapsed": fit["collapsed"],
         "tau_censored": fit["tau_censored"], "tau_lower_bound": fit["tau_lower_bound"], "aicc": fit["aicc"],
-        "phi_f": prep["phi_f"], "bodies": prep["bodies"], "lost_bodies": prep["bodies"] - bodies_end,
-        "N_mean_dem": prep.get("N_mean_dem"),
-        "h0": h0, "sim_seconds": (stop_step - t0_step) * dt,
-        "stopped_early": stop_step - t0_step < tm["collapse_steps"],
-        "run_dir": str(run_dir), "t_from_ramp_end": True,
+        "t_record": fit["t_max"], "time_origin": "vibration start",
     }
+
+
+def load_collapse(run_dir):
+    """``(h, fit)`` of a finished collapse run from its ``h.csv``, refitted with
+    the current code (no LIGGGHTS): ``h`` has t in s from the start of the
+    vibration.  Runs written before the time origin moved there (their t started
+    at the end of the ramp) are shifted back by their ramp."""
+    import pandas as pd
+
+    run_dir = Path(run_dir)
+    series = pd.read_csv(run_dir / "h.csv")
+    res = io.read_json(run_dir / "result.json")
+    if res.get("t_from_ramp_end"):
+        series["t"] = series["t"] + io.read_json(run_dir / "timing.json")["ramp"]
+    return series, collapse_fit(series)
