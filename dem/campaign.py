@@ -288,50 +288,76 @@ PAPER_DELTA_PEAK = (0.394, 0.045)
 
 
 def collect_results(spec: CampaignSpec, root):
-    """Tidy table, one row per finished collapse (pandas DataFrame)."""
+    """Tidy table, one row per finished collapse (pandas DataFrame).
+
+    The fit is recomputed from each run's ``h.csv`` with the current code (t
+    from the start of the vibration), so a report never mixes fit versions.
+    ``t50_censored``: the column had not fallen to half height by the end of
+    its record (``t50`` is then that record's length, a lower bound).
+    """
     import pandas as pd
+
+    from .liggghts.column import load_collapse
 
     rows = []
     for row in campaign_status(spec, root):
         if row["kind"] != "collapse" or row["state"] != "done":
             continue
         res = io.read_json(Path(row["run_dir"]) / "result.json")
+        _, fit = load_collapse(row["run_dir"])
+        censored = fit["t50"] is None
         rows.append({
-            "lw": row["lw"], "replica": row["replica"], "gamma": row["gamma"], "f": res["f"],
-            "tau": res["tau"], "tau_fit": res["tau_fit"], "tau_censored": res["tau_censored"],
-            "tau_lower_bound": res["tau_lower_bound"], "beta": res["beta"], "floor": res["floor"],
-            "model": res["model"], "t50": res["t50"], "collapsed": res["collapsed"], "phi_f": res["phi_f"],
+            "campaign": spec.name, "lw": row["lw"], "replica": row["replica"], "gamma": row["gamma"], "f": res["f"],
+            "tau": fit["tau"], "tau_fit": fit["tau_fit"], "tau_censored": fit["tau_censored"],
+            "tau_lower_bound": fit["tau_lower_bound"], "beta": fit["beta"], "floor": fit["floor"],
+            "model": fit["model"], "t50": fit["t_record"] if censored else fit["t50"], "t50_censored": censored,
+            "collapsed": fit["collapsed"], "phi_f": res["phi_f"],
             "bodies": res["bodies"], "lost_bodies": res["lost_bodies"], "N_mean_dem": res["N_mean_dem"],
-            "sim_seconds": res["sim_seconds"], "wall_seconds": res.get("wall_seconds"), "run_dir": row["run_dir"],
+            "h0": res["h0"], "sim_seconds": res["sim_seconds"], "wall_seconds": res.get("wall_seconds"),
+            "run_dir": row["run_dir"],
         })
     return pd.DataFrame(rows)
 
 
+def _fmt_ci(est) -> tuple:
+    return (est.value, est.ci_low, est.ci_high) if est is not None else (float("nan"),) * 3
+
+
 def shape_table(tidy, f: float):
-    """Per l/w: Delta from tau (uncensored collapses) and from t50, with 95 % CIs; phi_f and <N>."""
+    """Per l/w: Delta from tau (uncensored collapses) and from t50, with 95 % CIs; phi_f and <N>.
+
+    ``delta_t50``: the paper's form ln(f t50) = Delta / Gamma fitted with the
+    censored runs counted as lower bounds (Tobit); ``slope_t50``: the same with
+    a free intercept, whose slope Delta' is the test of activation (an
+    activated collapse has Delta' > 0 and of order Delta).
+    """
     import numpy as np
     import pandas as pd
 
-    from postprocess.collapse import fit_arrhenius
+    from postprocess.collapse import fit_arrhenius, fit_arrhenius_censored
 
     out = []
     for lw, g in tidy.groupby("lw"):
-        row = {"lw": lw, "collapses": len(g), "censored": int(g.tau_censored.sum()),
-               "phi_f_mean": g.groupby("replica").phi_f.first().mean(),
-               "phi_f_sd": g.groupby("replica").phi_f.first().std(ddof=1),
-               "N_dem_mean": g.groupby("replica").N_mean_dem.first().mean(),
-               "N_dem_sd": g.groupby("replica").N_mean_dem.first().std(ddof=1)}
-        for name, col in (("delta_tau", "tau"), ("delta_t50", "t50")):
-            ok = g.dropna(subset=[col])
-            ok = ok[ok[col] > 0]
-            if len(ok) >= 2 and ok.gamma.nunique() >= 2:
-                fit = fit_arrhenius(ok.gamma.to_numpy(), ok[col].to_numpy(), f)
-                row.update({name: fit["delta"].value, f"{name}_lo": fit["delta"].ci_low,
-                            f"{name}_hi": fit["delta"].ci_high})
-                if "free" in fit:
-                    row[f"{name}_free_slope"] = fit["free"]["delta"].value
-            else:
-                row.update({name: np.nan, f"{name}_lo": np.nan, f"{name}_hi": np.nan})
+        per_rep = g.groupby("replica")
+        row = {"lw": lw, "collapses": len(g), "censored_tau": int(g.tau_censored.sum()),
+               "censored_t50": int(g.t50_censored.sum()),
+               "phi_f_mean": per_rep.phi_f.first().mean(), "phi_f_sd": per_rep.phi_f.first().std(ddof=1),
+               "N_dem_mean": per_rep.N_mean_dem.first().mean(), "N_dem_sd": per_rep.N_mean_dem.first().std(ddof=1)}
+        for gam, gg in g.groupby("gamma"):
+            done = gg[~gg.t50_censored]
+            row[f"t50_mean_G{gam:g}"] = done.t50.mean() if len(done) else np.nan
+            row[f"t50_sd_G{gam:g}"] = done.t50.std(ddof=1) if len(done) > 1 else np.nan
+            row[f"t50_censored_G{gam:g}"] = int(gg.t50_censored.sum())
+        ok = g.dropna(subset=["tau"])
+        ok = ok[ok.tau > 0]
+        d = fit_arrhenius(ok.gamma.to_numpy(), ok.tau.to_numpy(), f)["delta"] \
+            if len(ok) >= 2 and ok.gamma.nunique() >= 2 else None
+        row["delta_tau"], row["delta_tau_lo"], row["delta_tau_hi"] = _fmt_ci(d)
+        cf = fit_arrhenius_censored(g.gamma.to_numpy(), g.t50.to_numpy(), g.t50_censored.to_numpy(), f)
+        row["delta_t50"], row["delta_t50_lo"], row["delta_t50_hi"] = _fmt_ci(cf["origin"] and cf["origin"]["delta"])
+        row["slope_t50"], row["slope_t50_lo"], row["slope_t50_hi"] = _fmt_ci(cf["free"] and cf["free"]["delta"])
+        row["intercept_t50"] = cf["free"]["intercept"].value if cf["free"] else np.nan
+        row["sigma_t50"] = cf["free"]["sigma"] if cf["free"] else np.nan
         out.append(row)
     return pd.DataFrame(out)
 
@@ -365,22 +391,98 @@ def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
     if len(ok) >= 3:
         peak = weighted_peak(ok.lw.to_numpy(), ok.delta_t50.to_numpy(), window=1)
     lines = [f"# Campaign {spec.name}", "",
-             f"{len(tidy)} collapses ({int(tidy.tau_censored.sum())} with τ censored), preset `{spec.preset}`, "
+             f"{len(tidy)} collapses ({int(tidy.tau_censored.sum())} with τ censored, "
+             f"{int(tidy.t50_censored.sum())} still above half height at the end), preset `{spec.preset}`, "
              f"f = {spec.f:g} Hz, Γ = {', '.join(f'{g:g}' for g in spec.gammas)}, {spec.replicas} replica(s).", "",
-             "| l/w | Δ from τ, 95 % CI | Δ from t50, 95 % CI | free-intercept slope (t50) | φ_f | ⟨N⟩ DEM |",
+             "| l/w | Δ from τ, 95 % CI | Δ from t50, 95 % CI | free-intercept slope Δ′ (t50), 95 % CI | φ_f | ⟨N⟩ DEM |",
              "|---|---|---|---|---|---|"]
     fmt = lambda v: "—" if v is None or not np.isfinite(v) else f"{v:.2f}"
     for _, r in shapes.iterrows():
         lines.append(f"| {r.lw:g} | {fmt(r.delta_tau)} [{fmt(r.delta_tau_lo)}, {fmt(r.delta_tau_hi)}] | "
                      f"{fmt(r.delta_t50)} [{fmt(r.delta_t50_lo)}, {fmt(r.delta_t50_hi)}] | "
-                     f"{fmt(r.get('delta_t50_free_slope', np.nan))} | {r.phi_f_mean:.3f} | {fmt(r.N_dem_mean)} |")
-    lines += ["", "Paper: Δ of order 10, maximal at l/w = 0.394 ± 0.045 (experiment); τ from seconds to ~1000 s "
+                     f"{fmt(r.slope_t50)} [{fmt(r.slope_t50_lo)}, {fmt(r.slope_t50_hi)}] | "
+                     f"{r.phi_f_mean:.3f} | {fmt(r.N_dem_mean)} |")
+    lines += ["", "t from the start of the vibration; Δ from t50 counts runs still above half height as lower "
+              "bounds (censored maximum likelihood); Δ′ is the slope with a free intercept, the test of activation.",
+              "", "Paper: Δ of order 10, maximal at l/w = 0.394 ± 0.045 (experiment); τ from seconds to ~1000 s "
               "for Γ = 1.2–2.5.",
               "This campaign: peak of Δ (from t50, weighted average near the maximum) at "
               + (f"l/w = {peak[0]:.3f} ± {peak[1]:.3f}." if peak else "— (fewer than 3 shapes)."), "",
               "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
     io.write_text(rep / "index.md", "\n".join(lines) + "\n")
     return rep
+
+
+# ------------------------------------------------------------------ studies
+def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None) -> Path:
+    """A factor study: campaigns that differ in one setting, side by side.
+
+    ``out/``: ``collapses.csv`` (every collapse, with its campaign), ``study.csv``
+    (one row per campaign and l/w: t50 per Gamma, Delta, the free-intercept
+    slope Delta' with 95 % CIs, phi_f, <N>, and the cost in core-seconds),
+    ``arrhenius.png``, ``collapse_curves.png`` and ``index.md``.
+    """
+    import numpy as np
+    import pandas as pd
+
+    from postprocess import figures
+
+    out = io.ensure_writable_dir(Path(out), option="--out")
+    roots = roots or [None] * len(specs)
+    tidies, rows = [], []
+    for spec, root in zip(specs, roots):
+        root = spec.root(root)
+        tidy = collect_results(spec, root)
+        if tidy.empty:
+            raise InputError(f"campaign {spec.name} ({root}): no finished collapses (run it first)")
+        tidies.append(tidy)
+        preps = [r for r in campaign_status(spec, root) if r["kind"] == "prepare" and r["state"] == "done"]
+        prep_wall = [io.read_json(Path(r["run_dir"]) / "result.json").get("wall_seconds") or np.nan for r in preps]
+        table = shape_table(tidy, spec.f)
+        for _, r in table.iterrows():
+            g = tidy[tidy.lw == r.lw]
+            rows.append({"campaign": spec.name, "settings": _settings(spec), **r.to_dict(),
+                         "prep_core_s": float(np.nanmean(prep_wall)) if prep_wall else np.nan,
+                         "collapse_core_s": float(g.wall_seconds.mean()),
+                         "core_s_per_sim_s": float((g.wall_seconds / g.sim_seconds).mean())})
+    tidy = pd.concat(tidies, ignore_index=True)
+    study = pd.DataFrame(rows)
+    io.write_csv(out / "collapses.csv", tidy)
+    io.write_csv(out / "study.csv", study)
+    figs = figures.study_figures(out, tidy, study)
+    gammas = sorted(tidy.gamma.unique())
+    fmt = lambda v, p=2: "—" if v is None or not np.isfinite(v) else f"{v:.{p}f}"
+    head = ("| campaign | settings | l/w | " + " | ".join(f"t50 at Γ={g:g} / s" for g in gammas)
+            + " | Δ (origin) | Δ′ (free slope) | φ_f | ⟨N⟩ | core-s per sim-s |")
+    lines = [f"# Study: {', '.join(s.name for s in specs)}", "",
+             "t50: mean ± sd over the runs that fell to half height; (k>) = k runs still above half height at the "
+             "end of the record (lower bounds, counted as such in the fits). 95 % profile-likelihood CIs. "
+             "An activated collapse has Δ′ > 0 of the size of Δ; Δ′ ≈ 0 means t50 does not depend on Γ.", "",
+             head, "|" + "---|" * (head.count("|") - 1)]
+    for _, r in study.iterrows():
+        cells = []
+        for g in gammas:
+            m, sd, nc = r.get(f"t50_mean_G{g:g}"), r.get(f"t50_sd_G{g:g}"), r.get(f"t50_censored_G{g:g}")
+            c = f"{fmt(m)} ± {fmt(sd)}" if m is not None and np.isfinite(m) else "—"
+            if nc is not None and np.isfinite(nc) and nc > 0:
+                c += f" ({int(nc)}>)"
+            cells.append(c)
+        lines.append(f"| {r.campaign} | {r.settings} | {r.lw:g} | " + " | ".join(cells)
+                     + f" | {fmt(r.delta_t50)} [{fmt(r.delta_t50_lo)}, {fmt(r.delta_t50_hi)}]"
+                     + f" | {fmt(r.slope_t50)} [{fmt(r.slope_t50_lo)}, {fmt(r.slope_t50_hi)}]"
+                     + f" | {fmt(r.phi_f_mean, 3)} | {fmt(r.N_dem_mean)} | {fmt(r.core_s_per_sim_s, 0)} |")
+    lines += ["", "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
+    io.write_text(out / "index.md", "\n".join(lines) + "\n")
+    return out
+
+
+def _settings(spec: CampaignSpec) -> str:
+    """What sets a campaign apart: its preset and overrides, one line."""
+    parts = [f"{spec.preset}"] + [f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}"
+                                  for k, v in sorted(spec.overrides.items())]
+    if spec.t_collapse is not None:
+        parts.append(f"t_collapse={spec.t_collapse:g}")
+    return ", ".join(parts)
 
 
 # -------------------------------------------------------------------- SLURM

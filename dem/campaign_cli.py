@@ -9,6 +9,9 @@ from .errors import InputError
 def add_parser(sub) -> None:
     camp = sub.add_parser("campaign", help="sweeps of l/w x Gamma x replicas on Dask, resumable")
     cs = camp.add_subparsers(dest="campaign_command", required=True, parser_class=sub._parser_class)
+    cmp_ = cs.add_parser("compare", help="a factor study: campaigns side by side (tables, figures, index.md)")
+    cmp_.add_argument("specs", nargs="+", help="campaign specs (TOML), each with its own store or runs/<name>")
+    cmp_.add_argument("--out", required=True, help="output directory")
     for name, helptext in (("run", "run (or resume) every run of the campaign"),
                            ("status", "table of runs: done, failed (with the reason), running, pending"),
                            ("report", "tidy tables (Parquet, CSV), Delta per shape, figures and index.md"),
@@ -36,6 +39,12 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from .campaign import CampaignSpec, campaign_status, format_status, run_campaign
 
+    if args.campaign_command == "compare":
+        from .campaign import compare_campaigns
+
+        out = compare_campaigns([CampaignSpec.from_toml(p) for p in args.specs], args.out)
+        print(f"study: {out / 'index.md'}")
+        return 0
     spec = CampaignSpec.from_toml(args.spec)
     root = spec.root(args.root)
     if args.campaign_command == "status":

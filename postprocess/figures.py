@@ -179,6 +179,25 @@ def render_column(vtu, out: Path, title: str = "", window=(640, 480)) -> Path:
     return out
 
 
+def arrhenius_points(ax, runs, fit_row, f: float, color, label: str) -> None:
+    """ln(f t50) against 1/Gamma for one group of collapses: filled circles for
+    runs that fell to half height, open triangles at the record length for runs
+    that did not (lower bounds), the paper's through-origin fit (dashed) and the
+    free-intercept fit (solid) from a :func:`dem.campaign.shape_table` row."""
+    x = 1 / runs.gamma.to_numpy()
+    y = np.log(f * runs.t50.to_numpy())
+    cens = runs.t50_censored.to_numpy(bool)
+    ax.plot(x[~cens], y[~cens], "o", color=color, ms=4, label=label)
+    if cens.any():
+        ax.plot(x[cens], y[cens], "^", color=color, ms=5, mfc="white")
+    xs = np.linspace(0, x.max() * 1.05, 50)
+    if np.isfinite(fit_row.delta_t50):
+        ax.plot(xs, fit_row.delta_t50 * xs, "--", color=color, lw=0.8)
+    if np.isfinite(fit_row.slope_t50):
+        xf = np.linspace(x.min() * 0.95, x.max() * 1.05, 20)
+        ax.plot(xf, fit_row.intercept_t50 + fit_row.slope_t50 * xf, "-", color=color, lw=1)
+
+
 def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
     """Fig. 4a (ln tau against 1/Gamma), Fig. 4b (Delta against l/w), and phi_f and
     <N> against l/w, DEM beside the Monte Carlo table ``mc`` when given."""
@@ -189,26 +208,18 @@ def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(4.8, 3.6))
     for k, (lw, g) in enumerate(tidy.groupby("lw")):
-        col = f"C{k}"
-        ok = g.dropna(subset=["t50"])
-        stats = ok.groupby("gamma").t50.agg(["mean", "std", "count"]).reset_index()
-        y = np.log(f * stats["mean"])
-        err = stats["std"].fillna(0) / stats["mean"]
-        ax.errorbar(1 / stats.gamma, y, yerr=err, fmt="o", color=col, ms=4, label=f"l/w = {lw:g}")
-        row = shapes[shapes.lw == lw].iloc[0]
-        if np.isfinite(row.delta_t50):
-            x = np.linspace(0, (1 / stats.gamma).max() * 1.05, 50)
-            ax.plot(x, row.delta_t50 * x, "-", color=col, lw=0.8)
+        arrhenius_points(ax, g, shapes[shapes.lw == lw].iloc[0], f, f"C{k}", f"l/w = {lw:g}")
     ax.set_xlabel(r"1/$\Gamma$")
     ax.set_ylabel(r"ln(f $t_{50}$)")
-    ax.set_title(r"Fig. 4a: $t_{50} = f^{-1} e^{\Delta/\Gamma}$ fits")
+    ax.set_title(r"Fig. 4a: $t_{50} = f^{-1} e^{\Delta/\Gamma}$ (dashed), free intercept (solid)", fontsize=8)
     ax.legend(frameon=False, fontsize=7)
     fig.tight_layout()
     paths.append(out / "fig4a_arrhenius.png")
     _save(fig, paths[-1])
 
     fig, ax = plt.subplots(figsize=(4.8, 3.6))
-    for col, name, label in (("C0", "delta_t50", r"$\Delta$ from $t_{50}$"), ("C1", "delta_tau", r"$\Delta$ from $\tau$")):
+    for col, name, label in (("C0", "delta_t50", r"$\Delta$ from $t_{50}$"), ("C1", "delta_tau", r"$\Delta$ from $\tau$"),
+                             ("C2", "slope_t50", r"free-intercept slope $\Delta'$ ($t_{50}$)")):
         s = shapes.dropna(subset=[name])
         if len(s):
             ax.errorbar(s.lw, s[name], yerr=[s[name] - s[f"{name}_lo"], s[f"{name}_hi"] - s[name]], fmt="o",
@@ -236,5 +247,57 @@ def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
         fig.tight_layout()
         paths.append(out / f"{name}_dem_vs_mc.png")
         _save(fig, paths[-1])
+    plt.close("all")
+    return paths
+
+
+def study_figures(out: Path, tidy, study) -> list[Path]:
+    """A factor study's figures: ln(f t50) against 1/Gamma per campaign (with
+    censored runs as open triangles and both Arrhenius fits), and the median
+    h/h0(t) over replicas per campaign, one panel per Gamma."""
+    from dem.liggghts.column import load_collapse
+
+    plt = _plt()
+    out = Path(out)
+    f = float(tidy.f.iloc[0])
+    groups = list(study[["campaign", "lw"]].itertuples(index=False))
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    for k, (camp, lw) in enumerate(groups):
+        runs = tidy[(tidy.campaign == camp) & (tidy.lw == lw)]
+        row = study[(study.campaign == camp) & (study.lw == lw)].iloc[0]
+        label = f"{camp}, l/w {lw:g}" + (f": Δ′ = {row.slope_t50:.1f}" if np.isfinite(row.slope_t50) else "")
+        arrhenius_points(ax, runs, row, f, f"C{k % 10}", label)
+    ax.set_xlabel(r"1/$\Gamma$")
+    ax.set_ylabel(r"ln(f $t_{50}$)")
+    ax.set_title("open triangles: still above half height at the end (lower bounds)", fontsize=8)
+    ax.legend(frameon=False, fontsize=6)
+    fig.tight_layout()
+    paths = [out / "arrhenius.png"]
+    _save(fig, paths[-1])
+
+    gammas = sorted(tidy.gamma.unique())
+    fig, axes = plt.subplots(1, len(gammas), figsize=(3.2 * len(gammas), 3.2), sharey=True, squeeze=False)
+    for j, g in enumerate(gammas):
+        ax = axes[0, j]
+        for k, (camp, lw) in enumerate(groups):
+            runs = tidy[(tidy.campaign == camp) & (tidy.lw == lw) & (tidy.gamma == g)]
+            curves = [load_collapse(d)[0] for d in runs.run_dir]
+            if not curves:
+                continue
+            grid = np.linspace(0, max(c.t.max() for c in curves), 200)
+            # a run stopped early (fallen below stop_fraction) keeps its last value
+            ys = np.array([np.interp(grid, c.t, c.h_over_h0) for c in curves])
+            med = np.median(ys, axis=0)
+            ax.plot(grid, med, "-", color=f"C{k % 10}", lw=1.2, label=f"{camp}, l/w {lw:g} ({len(curves)})")
+            for y in ys:
+                ax.plot(grid, y, "-", color=f"C{k % 10}", lw=0.4, alpha=0.35)
+        ax.axhline(0.5, color="0.7", lw=0.8, ls=":")
+        ax.set_xlabel("t from the start of the vibration / s")
+        ax.set_title(fr"$\Gamma$ = {g:g}")
+    axes[0, 0].set_ylabel(r"$h/h_0$ (thin: replicas, thick: median)")
+    axes[0, -1].legend(frameon=False, fontsize=6)
+    fig.tight_layout()
+    paths.append(out / "collapse_curves.png")
+    _save(fig, paths[-1])
     plt.close("all")
     return paths

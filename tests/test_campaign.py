@@ -129,12 +129,19 @@ def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
         for rep in range(4):
             for g in (1.5, 2.0, 2.5, 3.0):
                 t = np.exp(delta / g) / 30 * np.exp(rng.normal(scale=0.05))
-                rows.append({"lw": lw, "replica": rep, "gamma": g, "tau": t, "t50": 0.7 * t, "tau_censored": False,
-                             "phi_f": 0.2, "N_mean_dem": 4.0})
-    table = shape_table(pd.DataFrame(rows), 30.0)
+                t50 = 0.7 * t
+                cens = t50 > 3.0  # a 3 s record: the slowest collapses are lower bounds
+                rows.append({"lw": lw, "replica": rep, "gamma": g, "tau": t, "t50": min(t50, 3.0),
+                             "t50_censored": cens, "tau_censored": False, "phi_f": 0.2, "N_mean_dem": 4.0})
+    tidy = pd.DataFrame(rows)
+    table = shape_table(tidy, 30.0)
+    assert tidy[tidy.lw == 0.4].t50_censored.sum() == 4  # every Gamma = 1.5 run of l/w 0.4
     for lw, delta in ((0.2, 6.0), (0.4, 9.0)):
         r = table[table.lw == lw].iloc[0]
         assert r.delta_tau_lo < delta < r.delta_tau_hi
+        # t50 = 0.7 tau: the free-intercept slope is Delta, the intercept ln 0.7
+        assert r.slope_t50_lo < delta < r.slope_t50_hi and r.slope_t50_hi - r.slope_t50_lo < 2.0
+        assert abs(r.intercept_t50 - np.log(0.7)) < 0.2
 
 
 def test_sbatch_script_runs_every_task_through_a_fake_slurm(tmp_path):

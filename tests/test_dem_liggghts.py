@@ -60,6 +60,29 @@ def test_collapse_deck_runs_and_reports_the_contract_keys(collapsed, prepared):
         assert key in collapsed, key
     assert collapsed["gamma"] == 2.5 and collapsed["bodies"] == prepared[2]["bodies"]
     assert collapsed["model"] in ("stretched", "floor")
+    assert collapsed["time_origin"] == "vibration start"
+
+
+def test_refit_from_h_csv_reproduces_the_run_and_reads_the_old_time_origin(collapsed, tmp_path):
+    """Reports refit every collapse from its h.csv: that must give the run's own
+    fit, and a run written with t from the end of the ramp is shifted back."""
+
+    import pandas as pd
+
+    from dem.liggghts.column import load_collapse
+
+    h, fit = load_collapse(collapsed["run_dir"])
+    assert h.t.iloc[0] > 0 and fit["tau_fit"] == pytest.approx(collapsed["tau_fit"], rel=1e-9)
+    old = tmp_path / "old"
+    shutil.copytree(collapsed["run_dir"], old, ignore=shutil.ignore_patterns("frames"))
+    ramp = json.loads((old / "timing.json").read_text())["ramp"]
+    table = pd.read_csv(old / "h.csv")
+    table["t"] -= ramp
+    table.to_csv(old / "h.csv", index=False)
+    res = json.loads((old / "result.json").read_text())
+    (old / "result.json").write_text(json.dumps({**res, "t_from_ramp_end": True}))
+    h_old, fit_old = load_collapse(old)
+    assert np.allclose(h_old.t, h.t) and fit_old["tau_fit"] == pytest.approx(fit["tau_fit"], rel=1e-9)
 
 
 def test_h_from_dumps_matches_liggghts_own_output(collapsed, prepared):
