@@ -141,12 +141,12 @@ def prepare_task(spec_json: str, root: str) -> dict:
     try:
         init_run(Path(root), prepare_prefix(spec), prepare_params(spec))
         _mark_running(run_dir)
-        res = column.prepare(spec, root)
+        column.prepare(spec, root)
     except DemError as exc:
         _finish(run_dir, str(exc))
         return {"status": "failed", "run_dir": str(run_dir), "error": str(exc), "spec": spec_json}
     _finish(run_dir, None)
-    return {"status": "done", "run_dir": res["run_dir"], "spec": spec_json}
+    return {"status": "done", "run_dir": str(run_dir), "spec": spec_json}
 
 
 def collapse_task(prep: dict, gamma: float, t_collapse: float | None) -> dict:

@@ -54,11 +54,15 @@ def init_run(root: Path, prefix: str, params: dict) -> Path:
 
 
 def done(run_dir: Path):
-    """The run's result record, or None if it has not finished."""
+    """The run's result record, or None if it has not finished.  Its ``run_dir``
+    is where the run is now (a store may have been moved or copied)."""
     try:
-        return io.read_json(run_dir / "result.json")
+        rec = io.read_json(Path(run_dir) / "result.json")
     except (OSError, ValueError):
         return None
+    if isinstance(rec, dict) and "run_dir" in rec:
+        rec["run_dir"] = str(run_dir)
+    return rec
 
 
 

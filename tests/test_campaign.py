@@ -78,6 +78,21 @@ def test_campaign_runs_resumes_and_reports(tmp_path, client):
     for png in ("fig4a_arrhenius", "fig4b_delta", "phi_f_dem_vs_mc", "N_dem_vs_mc", "fig3b_lw0.300"):
         assert (rep / f"{png}.png").stat().st_size > 5000
     assert "Paper: Δ of order 10" in (rep / "index.md").read_text()
+    # a store moved elsewhere stays valid, and new runs land in the new place
+    moved = tmp_path / "moved"
+    shutil.copytree(root, moved)
+    shutil.rmtree(next(moved.glob("prep-*/collapse-*")))
+    before = sorted(p.relative_to(root) for p in root.rglob("result.json"))
+    run_campaign(spec, moved, client, progress=False)
+    assert sorted(p.relative_to(moved) for p in moved.rglob("result.json")) == before
+    assert sorted(p.relative_to(root) for p in root.rglob("result.json")) == before
+    # a factor study over campaigns (here the same one twice, from two stores)
+    from dem.campaign import compare_campaigns
+
+    study = compare_campaigns([spec, spec], tmp_path / "study", roots=[root, moved])
+    table = pd.read_csv(study / "study.csv")
+    assert len(table) == 2 * len(spec.shapes) and {"slope_t50", "delta_t50", "core_s_per_sim_s"} <= set(table.columns)
+    assert (study / "arrhenius.png").stat().st_size > 5000 and "Δ′" in (study / "index.md").read_text()
 
 
 def test_failures_are_reported_and_do_not_stop_the_campaign(tmp_path, client):
