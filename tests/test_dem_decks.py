@@ -112,3 +112,55 @@ def test_bad_column_parameters_name_the_parameter():
         args = {"lw": 0.4, **kw}
         with pytest.raises(InputError, match=rf"^{name} "):
             column_spec(**args)
+
+
+def test_flat_section_is_parallel_chains_across_the_plane():
+    """Real staples are 1.27 mm wide in their plane and 0.5 mm thick: chains of
+    0.6 D spheres, side by side within the u's plane, following it round the corners."""
+    from dem.liggghts.clump import _centre_polyline, _offset_polyline
+
+    spec = column_spec(0.4, section_thickness=0.6, section_width=1.52, spacing=0.6)
+    D = spec.D
+    flat = sphere_chain(spec.shape, 0.6 * D, 0.6 * D, 1.52 * D)
+    assert np.allclose(flat[:, 2], 0.0) and np.allclose(flat[:, 3], 0.3 * D)  # one layer: thin normal to the plane
+    poly = _centre_polyline(spec.shape)
+    # (1.52 - 0.6) / 0.6 -> 2 gaps, 3 chains at -0.46, 0, +0.46 D; every sphere lies on one of them
+    offs = [_offset_polyline(poly, s * D) for s in (-0.46, 0.0, 0.46)]
+    def dist_to(p, line):
+        return min(_point_segment(p, a, b) for a, b in zip(line[:-1], line[1:]))
+    d = np.array([[dist_to(p, line) for line in offs] for p in flat[:, :3]])
+    assert np.all(d.min(axis=1) < 1e-9 * D) and np.all(np.bincount(d.argmin(axis=1)) > 20)
+    # the section spans 1.52 D across the backbone
+    mid = flat[np.abs(flat[:, 0]) < 0.25 * spec.w]
+    assert np.isclose(mid[:, 1].max() - mid[:, 1].min() + 0.6 * D, 1.52 * D)
+    # neighbours along a chain touch (spacing <= diameter)
+    for line in offs:
+        on = flat[np.array([dist_to(p, line) < 1e-9 * D for p in flat[:, :3]])]
+        nn = np.sort(np.linalg.norm(on[:, None, :3] - on[None, :, :3], axis=2) + np.eye(len(on)) * 9, axis=1)[:, 0]
+        assert nn.max() <= 0.6 * D * (1 + 1e-9)
+    # the time step follows the smaller spheres
+    assert spec.rayleigh_time == pytest.approx(0.6 * column_spec(0.4).rayleigh_time)
+
+
+def _point_segment(p, a, b):
+    t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
+    return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def test_new_parameters_at_their_defaults_keep_run_names():
+    from dem.store import prepare_params
+
+    spec = column_spec(0.4)
+    assert "section_width" not in spec.normalised()
+    assert "section_width" not in prepare_params(spec)["spec"]
+    assert prepare_params(column_spec(0.4, section_width=2.0))["spec"]["section_width"] == 2.0
+
+
+@pytest.mark.parametrize("over, match", [({"section_width": 0.5}, "section_width must be >= section_thickness"),
+                                         ({"section_thickness": 5.0, "section_width": 5.0}, "section_thickness must be"),
+                                         ({"section_thickness": 0.4, "spacing": 1.0}, "spacing must be <= 2 x")])
+def test_bad_sections_are_one_line_errors(over, match):
+    from dem.errors import InputError
+
+    with pytest.raises(InputError, match=match):
+        column_spec(0.4, **over)

@@ -8,26 +8,72 @@ import numpy as np
 from ..geometry import Shape
 
 
-def sphere_chain(shape: Shape, spacing: float) -> np.ndarray:
-    """Spheres (n, 4) = (x, y, z, radius) of diameter D along the centre line.
+def _centre_polyline(shape: Shape) -> np.ndarray:
+    """The centre line as one polyline: tip, corner, corner, tip (or the rod's two ends)."""
+    segs = shape.segments
+    if len(segs) == 1:
+        return np.array([segs[0][0], segs[0][1]])
+    (a, b), (_, tip_a), (_, tip_b) = segs
+    return np.array([tip_a, a, b, tip_b])
 
-    Each segment gets ``ceil(L / spacing)`` equal intervals (so the actual
-    spacing is at most ``spacing``); spheres at shared joints appear once.
-    Coordinates are in the shape's body frame (origin at the centre of mass
-    of the exact union), in the shape's length unit.
+
+def _offset_polyline(poly: np.ndarray, s: float, normal=np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+    """The polyline moved sideways by ``s`` within the plane normal to ``normal``
+    (mitred joints, so each piece stays parallel to its original)."""
+    if s == 0.0:
+        return poly
+    d = np.diff(poly, axis=0)
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    side = np.cross(normal, d)  # in-plane normal of each piece
+    out = [poly[0] + s * side[0]]
+    for k in range(1, len(poly) - 1):
+        m = side[k - 1] + side[k]
+        out.append(poly[k] + s * m / (1.0 + float(side[k - 1] @ side[k])))
+    out.append(poly[-1] + s * side[-1])
+    return np.array(out)
+
+
+def sphere_chain(shape: Shape, spacing: float, thickness: float | None = None,
+                 width: float | None = None) -> np.ndarray:
+    """Spheres (n, 4) = (x, y, z, radius) along the centre line.
+
+    Round section (default): one chain of spheres of diameter D.  Flat section
+    (``width`` > ``thickness``): parallel chains of spheres of diameter
+    ``thickness`` (the thickness normal to the u's plane), offset sideways
+    within the plane so that the section is ``width`` wide there, with at most
+    ``thickness`` between neighbouring chains; the chains follow the u with
+    mitred corners.  Each piece gets ``ceil(L / spacing)`` equal intervals (so
+    the actual spacing is at most ``spacing``); spheres at shared joints appear
+    once.  Coordinates are in the shape's body frame (origin at the centre of
+    mass of the exact union; the u in the xy-plane), in its length unit.
     """
     if not (spacing > 0 and math.isfinite(spacing)):
         raise ValueError(f"spacing must be > 0, got {spacing!r}")
+    thickness = shape.D if thickness is None else thickness
+    width = thickness if width is None else width
+    if not (0 < thickness <= width):
+        raise ValueError(f"need 0 < thickness <= width, got {thickness!r}, {width!r}")
+    span = width - thickness
+    n_chains = 1 if span <= 1e-12 * width else int(math.ceil(span / thickness - 1e-9)) + 1
+    offsets = [0.0] if n_chains == 1 else np.linspace(-span / 2, span / 2, n_chains)
+    if n_chains == 1:  # the centre line, piece by piece in the shape's segment order
+        chains = [list(shape.segments)]
+    else:
+        centre = _centre_polyline(shape)
+        chains = [list(zip(p[:-1], p[1:])) for p in (_offset_polyline(centre, float(off)) for off in offsets)]
     pts: list[np.ndarray] = []
-    for a, b in shape.segments:
-        L = float(np.linalg.norm(b - a))
-        m = max(1, int(math.ceil(L / spacing - 1e-9)))
-        for k in range(m + 1):
-            p = a + (b - a) * (k / m)
-            if not any(np.linalg.norm(p - q) < 1e-9 * max(1.0, L) for q in pts):
-                pts.append(p)
+    for pieces in chains:
+        chain: list[np.ndarray] = []
+        for a, b in pieces:
+            L = float(np.linalg.norm(b - a))
+            m = max(1, int(math.ceil(L / spacing - 1e-9)))
+            for k in range(m + 1):
+                p = a + (b - a) * (k / m)
+                if not any(np.linalg.norm(p - q) < 1e-9 * max(1.0, L) for q in chain):
+                    chain.append(p)
+        pts += chain
     xyz = np.array(pts)
-    return np.column_stack([xyz, np.full(len(xyz), shape.D / 2)])
+    return np.column_stack([xyz, np.full(len(xyz), thickness / 2)])
 
 
 def write_clump_file(path, spheres: np.ndarray) -> None:

@@ -108,7 +108,8 @@ def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str
         return done
     t0 = time.perf_counter()
     layout = prepare_layout(spec)
-    spheres = sphere_chain(spec.shape, spec.spacing * spec.D)
+    spheres = sphere_chain(spec.shape, spec.spacing * spec.D, spec.section_thickness * spec.D,
+                           spec.section_width * spec.D)
     write_clump_file(run_dir / "clump.txt", spheres)
     write_stl(run_dir / "plate.stl", plate_triangles(spec.plate_half_width), "plate")
     write_stl(run_dir / "tube.stl", tube_triangles(spec.tube_diameter / 2, layout["tube_height"]), "tube")

@@ -44,6 +44,8 @@ class ColumnSpec:
     w: float = 0.0117  # backbone length between arm centre lines, m
     d_over_w: float = 1.0 / 14.0  # rod diameter / w
     spacing: float = 1.0  # sphere spacing along the centre line, in D
+    section_thickness: float = 1.0  # sphere diameter, in D (the rod's thickness in the u's plane)
+    section_width: float = 1.0  # in D; > thickness: a flat section of parallel sphere chains
     tube_diameter: float = 2.3 * 0.0117  # m
     column_height: float = 1.4 * 0.0117  # target packed height h0, m
     phi_guess: float = 0.2  # packing fraction used to size the pour
@@ -71,8 +73,16 @@ class ColumnSpec:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be > 0, got {v!r}")
-        if self.spacing > 2.0:
-            raise InputError(f"spacing must be <= 2 D (spheres must touch), got {self.spacing:g}")
+        for name in ("section_thickness", "section_width"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.2 <= v <= 3.0):
+                raise InputError(f"{name} must be in [0.2, 3] D, got {v!r}")
+        if self.section_width < self.section_thickness:
+            raise InputError(f"section_width must be >= section_thickness = {self.section_thickness:g} D, "
+                             f"got {self.section_width:g}")
+        if self.spacing > 2.0 * self.section_thickness:
+            raise InputError(f"spacing must be <= 2 x section_thickness = {2 * self.section_thickness:g} D "
+                             f"(spheres must touch), got {self.spacing:g}")
         extent = self.w * (1 + self.d_over_w)
         if self.tube_diameter < 1.2 * extent:
             raise InputError(f"tube_diameter must be >= {1.2 * extent:.4g} m (1.2 x the particle width), "
@@ -102,7 +112,7 @@ class ColumnSpec:
     def rayleigh_time(self) -> float:
         m = self.material
         shear = m.youngs / (2 * (1 + m.poisson))
-        r = self.D / 2
+        r = self.section_thickness * self.D / 2  # the clump's spheres
         return math.pi * r * math.sqrt(m.density / shear) / (0.1631 * m.poisson + 0.8766)
 
     @property
@@ -114,8 +124,18 @@ class ColumnSpec:
         return gamma * G / (2 * math.pi * self.f) ** 2
 
     def normalised(self) -> dict:
-        """Parameters as plain JSON types (floats for every number)."""
-        return as_floats(asdict(self))
+        """Parameters as plain JSON types (floats for every number).  Parameters
+        added after stores existed are left out at their defaults, so adding a
+        parameter never renames (and so never invalidates) existing runs."""
+        d = as_floats(asdict(self))
+        for key, default in ADDED_LATER.items():
+            if d.get(key) == default:
+                del d[key]
+        return d
+
+
+#: Parameters added after run stores existed, with the defaults they are left out at.
+ADDED_LATER = {"section_thickness": 1.0, "section_width": 1.0}
 
 
 def _in_range(name, value, lo, hi):
