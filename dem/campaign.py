@@ -10,6 +10,7 @@ A campaign spec is a TOML file::
     replicas = 3                # replica r is prepared with seed = seed + r
     seed = 1
     t_collapse = 1.0            # optional: seconds after the ramp (preset default otherwise)
+    tube_removal = "instant"    # optional: "instant" (default) or "lift" (the tube rises at 5 cm/s)
     store = "runs/study"        # optional: run store (default runs/<name>); campaigns that share a store
                                 # share every identical run (same parameters, same hash)
     [overrides]                 # optional: any column parameter, e.g. youngs = 1e8, friction = 0.3
@@ -40,7 +41,9 @@ from . import io
 from .errors import DemError, InputError
 from .liggghts.protocol import GAMMA_RANGE, column_spec
 
-SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "overrides", "store"}
+SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "tube_removal", "overrides",
+             "store"}
+TUBE_REMOVALS = ("instant", "lift")
 
 
 @dataclass
@@ -53,6 +56,7 @@ class CampaignSpec:
     replicas: int = 1
     seed: int = 1
     t_collapse: float | None = None
+    tube_removal: str = "instant"
     overrides: dict = field(default_factory=dict)
     store: str | None = None
 
@@ -84,6 +88,7 @@ class CampaignSpec:
                    gammas=[float(g) for g in data["gammas"]], preset=data.get("preset", "quick"),
                    f=float(data.get("f", 30.0)), replicas=int(data.get("replicas", 1)), seed=int(data.get("seed", 1)),
                    t_collapse=None if data.get("t_collapse") is None else float(data["t_collapse"]),
+                   tube_removal=str(data.get("tube_removal", "instant")),
                    overrides=dict(data.get("overrides", {})),
                    store=None if data.get("store") is None else str(data["store"]))
         spec.validate()
@@ -100,6 +105,8 @@ class CampaignSpec:
                 raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {g:g}")
         if self.t_collapse is not None and not (math.isfinite(self.t_collapse) and self.t_collapse > 0):
             raise InputError(f"t_collapse must be > 0 s, got {self.t_collapse!r}")
+        if self.tube_removal not in TUBE_REMOVALS:
+            raise InputError(f"tube_removal must be one of {', '.join(TUBE_REMOVALS)}, got {self.tube_removal!r}")
         for lw in self.shapes:  # validates lw, f, preset and every override
             self.column(lw, 0)
 
@@ -149,7 +156,7 @@ def prepare_task(spec_json: str, root: str) -> dict:
     return {"status": "done", "run_dir": str(run_dir), "spec": spec_json}
 
 
-def collapse_task(prep: dict, gamma: float, t_collapse: float | None) -> dict:
+def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_removal: str = "instant") -> dict:
     """Collapse a prepared column at gamma (runs on a worker)."""
     from .liggghts import column
     from .store import collapse_dir, collapse_params, collapse_prefix, init_run
@@ -161,11 +168,12 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None) -> dict:
     d = json.loads(prep["spec"])
     spec = make(d["lw"], d["seed"], d["preset"], **d["params"])
     t_c = spec.t_collapse if t_collapse is None else t_collapse
-    run_dir = collapse_dir(prep["run_dir"], gamma, t_c)
+    run_dir = collapse_dir(prep["run_dir"], gamma, t_c, tube_removal=tube_removal)
     try:
-        init_run(Path(prep["run_dir"]), collapse_prefix(gamma), collapse_params(Path(prep["run_dir"]).name, gamma, t_c))
+        init_run(Path(prep["run_dir"]), collapse_prefix(gamma),
+                 collapse_params(Path(prep["run_dir"]).name, gamma, t_c, tube_removal=tube_removal))
         _mark_running(run_dir)
-        column.collapse(prep["run_dir"], spec, gamma, t_c)
+        column.collapse(prep["run_dir"], spec, gamma, t_c, tube_removal=tube_removal)
     except DemError as exc:
         _finish(run_dir, str(exc))
         return {"status": "failed", "gamma": gamma, "error": str(exc), "run_dir": str(run_dir)}
@@ -199,7 +207,7 @@ def run_campaign(spec: CampaignSpec, root, client, progress: bool = True) -> lis
             prep = client.submit(prepare_task, _spec_json(cs), str(root), key=f"prep-lw{lw:g}-r{r}-{token}-{stamp}")
             futures.append(prep)
             for g in spec.gammas:
-                futures.append(client.submit(collapse_task, prep, g, spec.t_collapse,
+                futures.append(client.submit(collapse_task, prep, g, spec.t_collapse, spec.tube_removal,
                                              key=f"collapse-lw{lw:g}-r{r}-g{g:g}-{token}-{stamp}"))
     records = []
     bar = tqdm(total=len(futures), desc=f"campaign {spec.name}", unit="run", disable=not progress,
@@ -234,7 +242,7 @@ def campaign_status(spec: CampaignSpec, root) -> list[dict]:
             rows.append({"kind": "prepare", "lw": lw, "replica": r, "gamma": None, **prep_state})
             t_c = cs.t_collapse if spec.t_collapse is None else spec.t_collapse
             for g in spec.gammas:
-                d = collapse_dir(prep_dir, g, t_c)
+                d = collapse_dir(prep_dir, g, t_c, tube_removal=spec.tube_removal)
                 state = _state(d)
                 if prep_state["state"] == "failed" and state["state"] == "pending":
                     state = {"state": "failed", "reason": "its preparation failed", "run_dir": str(d)}
@@ -482,6 +490,8 @@ def _settings(spec: CampaignSpec) -> str:
                                   for k, v in sorted(spec.overrides.items())]
     if spec.t_collapse is not None:
         parts.append(f"t_collapse={spec.t_collapse:g}")
+    if spec.tube_removal != "instant":
+        parts.append(f"tube_removal={spec.tube_removal}")
     return ", ".join(parts)
 
 
@@ -513,7 +523,7 @@ def run_task(spec: CampaignSpec, root, index: int) -> dict:
     if _done(prep_dir) is None:
         raise InputError(f"{prep_dir}: preparation not finished; run its array task first")
     return collapse_task({"status": "done", "run_dir": str(prep_dir), "spec": _spec_json(cs)}, t["gamma"],
-                         spec.t_collapse)
+                         spec.t_collapse, spec.tube_removal)
 
 
 def sbatch_script(spec: CampaignSpec, spec_path, root, partition: str | None = None, time_limit: str = "24:00:00",
