@@ -117,8 +117,9 @@ def test_bad_specs_give_one_line_errors(tmp_path):
     (tmp_path / "b.toml").write_text('name = "b"\nshapes = [0.4]\n')
     (tmp_path / "c.toml").write_text('name = "c"\nshapes = [0.4]\ngammas = [2]\ncolour = "red"\n')
     (tmp_path / "d.toml").write_text('name = [')
+    (tmp_path / "e.toml").write_text('name = "e"\nshapes = [0.4]\ngammas = [2]\ntube_removal = "yank"\n')
     for name, needle in (("a", "gamma must be in"), ("b", "gammas is required"), ("c", "unknown keys"),
-                         ("d", "not valid TOML"), ("missing", "no such file")):
+                         ("d", "not valid TOML"), ("missing", "no such file"), ("e", "tube_removal must be one of")):
         out = subprocess.run([sys.executable, "-m", "dem.cli", "campaign", "status", str(tmp_path / f"{name}.toml")],
                              capture_output=True, text=True, timeout=120)
         assert out.returncode == 2, name
@@ -131,6 +132,12 @@ def test_example_specs_are_valid():
     paper = CampaignSpec.from_toml(root / "paper.toml")
     assert (len(quick.shapes), len(quick.gammas), quick.replicas) == (3, 2, 3)
     assert (len(paper.gammas), paper.replicas, paper.preset) == (6, 4, "paper")
+
+
+def test_study_specs_are_valid_and_share_one_store():
+    specs = [CampaignSpec.from_toml(p) for p in sorted((Path(__file__).parent.parent / "studies").rglob("*.toml"))]
+    assert len(specs) >= 10
+    assert {s.root() for s in specs} == {Path("runs/fidelity")}
 
 
 def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
