@@ -9,7 +9,8 @@ from .errors import InputError
 RESULT_KEYS = ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
                "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir")
 
-MATERIAL_KEYS = ("density", "youngs", "poisson", "restitution", "friction", "wall_friction", "tube_friction")
+MATERIAL_KEYS = ("density", "youngs", "poisson", "restitution", "friction", "wall_friction", "tube_friction",
+                 "rolling_friction")
 
 
 def parse_overrides(items) -> dict:

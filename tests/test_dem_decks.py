@@ -16,7 +16,8 @@ def golden_context(kind):
     ctx = {
         "version": "golden", "run_id": "golden",
         "mat": {"youngs": 1e7, "poisson": 0.3, "restitution": 0.5, "friction": 0.5, "wall_friction": 0.4,
-                "tube_friction": 0.3, "density": 7850},
+                "tube_friction": 0.3, "density": 7850, "rolling_friction": 0.0},
+        "contact_model": "model hertz tangential history",
         "neighbor": {"skin": 0.0004, "binsize": 0.002}, "dt": 6.4e-06, "steps_per_period": 5202,
         "seeds": [100003, 100019], "clump_file": "clump.txt", "plate_stl": "plate.stl", "tube_stl": "tube.stl",
         "clump": {"n": 27},
@@ -164,3 +165,18 @@ def test_bad_sections_are_one_line_errors(over, match):
 
     with pytest.raises(InputError, match=match):
         column_spec(0.4, **over)
+
+
+def test_rolling_resistance_enters_the_contact_model(tmp_path):
+    """EPSD2 rolling resistance: in the pair style, every wall and its coefficient table; absent at 0."""
+    from dem.liggghts.column import _context
+    from dem.liggghts.deck import render
+
+    for r, present in ((0.0, False), (0.1, True)):
+        ctx = {**golden_context("collapse"), **{k: v for k, v in _context(column_spec(0.4, material={"rolling_friction": r}),
+                                                                          "t").items() if k in ("mat", "contact_model")}}
+        deck = render("collapse.lmp.j2", ctx)
+        assert ("rolling_friction epsd2" in deck) == present
+        assert ("coefficientRollingFriction" in deck) == present
+        if present:
+            assert deck.count("rolling_friction epsd2") == 1 + deck.count("fix walls")

@@ -209,3 +209,19 @@ def test_a_run_over_its_time_limit_is_stopped(prepared):
     spec, root, prep = prepared
     with pytest.raises(LiggghtsRunError, match="timed out after 0.5 s"):
         collapse(prep["run_dir"], spec, 1.25, t_collapse=5.0, timeout=0.5)
+
+
+def test_rolling_resistance_and_flat_sections_run_in_liggghts(tmp_path):
+    """The binary accepts EPSD2 rolling resistance on multisphere clumps and a
+    flat (two-chain) section; both give a column and a collapse."""
+    spec = tiny_spec(seed=4, material={"rolling_friction": 0.2}, section_width=2.0)
+    prep = prepare(spec, tmp_path)
+    assert prep["bodies"] > 5 and prep["lost_bodies"] == 0
+    from dem.liggghts.clump import sphere_chain
+
+    n_round = len(sphere_chain(spec.shape, spec.D))
+    assert 2 * n_round - 2 <= prep["spheres_per_body"] <= 2 * n_round + 4  # inner and outer chains differ in length
+    deck = Path(prep["run_dir"], "prepare.in").read_text()
+    assert "rolling_friction epsd2" in deck and "coefficientRollingFriction" in deck
+    res = collapse(prep["run_dir"], spec, 2.0)
+    assert res["bodies"] == prep["bodies"] and np.isfinite(res["tau_fit"])

@@ -72,7 +72,11 @@ def _context(spec: ColumnSpec, run_id: str) -> dict:
     return {
         "version": __version__, "run_id": run_id,
         "mat": {"youngs": m.youngs, "poisson": m.poisson, "restitution": m.restitution, "friction": m.friction,
-                "wall_friction": m.wall_friction, "tube_friction": m.tube_friction, "density": m.density},
+                "wall_friction": m.wall_friction, "tube_friction": m.tube_friction, "density": m.density,
+                "rolling_friction": m.rolling_friction},
+        # Hertz-Mindlin with tangential history; elastic-plastic rolling resistance (EPSD2) when asked for
+        "contact_model": "model hertz tangential history"
+                         + (" rolling_friction epsd2" if m.rolling_friction > 0 else ""),
         "neighbor": {"skin": 0.5 * D, "binsize": 2.5 * D},
         "dt": spec.dt, "steps_per_period": spec.steps_per_period,
         "seeds": [prime_seed(1000 * spec.seed), prime_seed(1000 * spec.seed + 1)],

@@ -32,6 +32,7 @@ class Material:
     friction: float = 0.5  # particle-particle
     wall_friction: float = 0.5  # particle-plate
     tube_friction: float = 0.5  # particle-container
+    rolling_friction: float = 0.0  # coefficient of rolling resistance (EPSD2), every pair; 0 = none
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,9 @@ class ColumnSpec:
             raise InputError(f"lw must be in [{lo:g}, {hi:g}], got {self.lw!r}")
         _in_range("f", self.f, *FREQ_RANGE)
         _in_range("gamma_prep", self.gamma_prep, *GAMMA_RANGE)
+        r = self.material.rolling_friction
+        if not (isinstance(r, (int, float)) and math.isfinite(r) and 0 <= r <= 1):
+            raise InputError(f"rolling_friction must be in [0, 1], got {r!r}")
         for name in ("w", "d_over_w", "spacing", "tube_diameter", "column_height", "phi_guess", "t_prep", "t_collapse",
                      "plate_half_width", "dt_fraction"):
             v = getattr(self, name)
@@ -129,13 +133,17 @@ class ColumnSpec:
         parameter never renames (and so never invalidates) existing runs."""
         d = as_floats(asdict(self))
         for key, default in ADDED_LATER.items():
-            if d.get(key) == default:
-                del d[key]
+            *outer, last = key.split(".")
+            sub = d
+            for k in outer:
+                sub = sub[k]
+            if sub.get(last) == default:
+                del sub[last]
         return d
 
 
 #: Parameters added after run stores existed, with the defaults they are left out at.
-ADDED_LATER = {"section_thickness": 1.0, "section_width": 1.0}
+ADDED_LATER = {"section_thickness": 1.0, "section_width": 1.0, "material.rolling_friction": 0.0}
 
 
 def _in_range(name, value, lo, hi):
