@@ -356,6 +356,9 @@ def shape_table(tidy, f: float):
             row[f"t50_mean_G{gam:g}"] = done.t50.mean() if len(done) else np.nan
             row[f"t50_sd_G{gam:g}"] = done.t50.std(ddof=1) if len(done) > 1 else np.nan
             row[f"t50_censored_G{gam:g}"] = int(gg.t50_censored.sum())
+            row[f"tau_median_G{gam:g}"] = gg.tau_fit.median()
+            row[f"beta_median_G{gam:g}"] = gg.beta.median()
+            row[f"floor_median_G{gam:g}"] = gg.floor.median() if gg.floor.notna().any() else np.nan
         ok = g.dropna(subset=["tau"])
         ok = ok[ok.tau > 0]
         d = fit_arrhenius(ok.gamma.to_numpy(), ok.tau.to_numpy(), f)["delta"] \
@@ -366,6 +369,10 @@ def shape_table(tidy, f: float):
         row["slope_t50"], row["slope_t50_lo"], row["slope_t50_hi"] = _fmt_ci(cf["free"] and cf["free"]["delta"])
         row["intercept_t50"] = cf["free"]["intercept"].value if cf["free"] else np.nan
         row["sigma_t50"] = cf["free"]["sigma"] if cf["free"] else np.nan
+        # the same for the fitted tau (either model), runs whose tau is censored as lower bounds
+        t_rec = g.tau_lower_bound.where(g.tau_censored, g.tau_fit) if "tau_lower_bound" in g else g.tau_fit
+        ct = fit_arrhenius_censored(g.gamma.to_numpy(), t_rec.to_numpy(float), g.tau_censored.to_numpy(bool), f)
+        row["slope_tau"], row["slope_tau_lo"], row["slope_tau_hi"] = _fmt_ci(ct["free"] and ct["free"]["delta"])
         out.append(row)
     return pd.DataFrame(out)
 
@@ -479,6 +486,16 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
                      + f" | {fmt(r.delta_t50)} [{fmt(r.delta_t50_lo)}, {fmt(r.delta_t50_hi)}]"
                      + f" | {fmt(r.slope_t50)} [{fmt(r.slope_t50_lo)}, {fmt(r.slope_t50_hi)}]"
                      + f" | {fmt(r.phi_f_mean, 3)} | {fmt(r.N_dem_mean)} | {fmt(r.core_s_per_sim_s, 0)} |")
+    head = ("| campaign | l/w | " + " | ".join(f"τ, β, floor at Γ={g:g}" for g in gammas)
+            + " | Δ′ from τ (free slope) | collapses (τ censored) |")
+    lines += ["", "The fitted stretched exponential (medians over replicas; floor: the AICc-preferred model's "
+              "h/h0 plateau, — where the plain model won):", "", head, "|" + "---|" * (head.count("|") - 1)]
+    for _, r in study.iterrows():
+        cells = [f"{fmt(r.get(f'tau_median_G{g:g}'))} s, {fmt(r.get(f'beta_median_G{g:g}'))}, "
+                 f"{fmt(r.get(f'floor_median_G{g:g}'))}" for g in gammas]
+        lines.append(f"| {r.campaign} | {r.lw:g} | " + " | ".join(cells)
+                     + f" | {fmt(r.slope_tau)} [{fmt(r.slope_tau_lo)}, {fmt(r.slope_tau_hi)}]"
+                     + f" | {int(r.collapses)} ({int(r.censored_tau)}) |")
     lines += ["", "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
     io.write_text(out / "index.md", "\n".join(lines) + "\n")
     return out
