@@ -154,7 +154,8 @@ def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
                 t50 = 0.7 * t
                 cens = t50 > 3.0  # a 3 s record: the slowest collapses are lower bounds
                 rows.append({"lw": lw, "replica": rep, "gamma": g, "tau": t, "t50": min(t50, 3.0),
-                             "t50_censored": cens, "tau_censored": False, "phi_f": 0.2, "N_mean_dem": 4.0})
+                             "t50_censored": cens, "tau_censored": False, "tau_fit": t, "tau_lower_bound": None,
+                             "beta": 1.0, "floor": None, "phi_f": 0.2, "N_mean_dem": 4.0})
     tidy = pd.DataFrame(rows)
     table = shape_table(tidy, 30.0)
     assert tidy[tidy.lw == 0.4].t50_censored.sum() == 4  # every Gamma = 1.5 run of l/w 0.4
@@ -164,6 +165,7 @@ def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
         # t50 = 0.7 tau: the free-intercept slope is Delta, the intercept ln 0.7
         assert r.slope_t50_lo < delta < r.slope_t50_hi and r.slope_t50_hi - r.slope_t50_lo < 2.0
         assert abs(r.intercept_t50 - np.log(0.7)) < 0.2
+        assert r.slope_tau_lo < delta < r.slope_tau_hi
 
 
 def test_sbatch_script_runs_every_task_through_a_fake_slurm(tmp_path):
