@@ -444,12 +444,13 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
 
     out = io.ensure_writable_dir(Path(out), option="--out")
     roots = roots or [None] * len(specs)
-    tidies, rows = [], []
+    tidies, rows, missing = [], [], []
     for spec, root in zip(specs, roots):
         root = spec.root(root)
         tidy = collect_results(spec, root)
         if tidy.empty:
-            raise InputError(f"campaign {spec.name} ({root}): no finished collapses (run it first)")
+            missing.append(spec.name)
+            continue
         tidies.append(tidy)
         preps = [r for r in campaign_status(spec, root) if r["kind"] == "prepare" and r["state"] == "done"]
         prep_wall = [io.read_json(Path(r["run_dir"]) / "result.json").get("wall_seconds") or np.nan for r in preps]
@@ -460,6 +461,8 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
                          "prep_core_s": float(np.nanmean(prep_wall)) if prep_wall else np.nan,
                          "collapse_core_s": float(g.wall_seconds.mean()),
                          "core_s_per_sim_s": float((g.wall_seconds / g.sim_seconds).mean())})
+    if not tidies:
+        raise InputError(f"no finished collapses in any of {', '.join(missing)} (run them first)")
     tidy = pd.concat(tidies, ignore_index=True)
     study = pd.DataFrame(rows)
     io.write_csv(out / "collapses.csv", tidy)
@@ -470,6 +473,7 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
     head = ("| campaign | settings | l/w | " + " | ".join(f"t50 at Γ={g:g} / s" for g in gammas)
             + " | Δ (origin) | Δ′ (free slope) | φ_f | ⟨N⟩ | core-s per sim-s |")
     lines = [f"# Study: {', '.join(s.name for s in specs)}", "",
+             f"{len(tidy)} collapses; every campaign's runs are in its store ({', '.join(sorted({str(s.root(r)) for s, r in zip(specs, roots)}))}).", "",
              "t50: mean ± sd over the runs that fell to half height; (k>) = k runs still above half height at the "
              "end of the record (lower bounds, counted as such in the fits). 95 % profile-likelihood CIs. "
              "An activated collapse has Δ′ > 0 of the size of Δ; Δ′ ≈ 0 means t50 does not depend on Γ.", "",
@@ -496,6 +500,8 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
         lines.append(f"| {r.campaign} | {r.lw:g} | " + " | ".join(cells)
                      + f" | {fmt(r.slope_tau)} [{fmt(r.slope_tau_lo)}, {fmt(r.slope_tau_hi)}]"
                      + f" | {int(r.collapses)} ({int(r.censored_tau)}) |")
+    if missing:
+        lines += ["", f"Not run yet (no finished collapses): {', '.join(missing)}."]
     lines += ["", "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
     io.write_text(out / "index.md", "\n".join(lines) + "\n")
     return out
