@@ -155,7 +155,9 @@ def _in_range(name, value, lo, hi):
 #: t50 on a laptop (a preparation and two collapses in a few minutes);
 #: ``paper``: the experiment's column and protocol, for clusters.
 PRESETS: dict[str, dict] = {
-    "quick": {},
+    # 0.2 Rayleigh times: t50, tau and the floor agree with 0.1 within the replica
+    # spread at half the cost (docs/dem-validity.md, "Time step")
+    "quick": {"dt_fraction": 0.2},
     "paper": {
         "tube_diameter": 0.044,
         "column_height": 0.03,
