@@ -123,7 +123,9 @@ class CampaignSpec:
 
 # ------------------------------------------------------------------- tasks
 def _mark_running(run_dir: Path) -> None:
+    """A run starts (or a failed one is retried): ``status`` shows it as running."""
     io.write_json(run_dir / "running.json", {"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()})
+    (run_dir / "failed.json").unlink(missing_ok=True)
 
 
 def _finish(run_dir: Path, error: str | None) -> None:

@@ -200,3 +200,18 @@ def test_sbatch_script_runs_every_task_through_a_fake_slurm(tmp_path):
             assert run.returncode == 0, run.stderr
     spec = CampaignSpec.from_toml(spec_path)
     assert [r["state"] for r in campaign_status(spec, root)] == ["done"] * 6
+
+
+def test_a_retried_failure_shows_as_running(tmp_path):
+    from dem import io
+    from dem.campaign import _finish, _mark_running, _state
+
+    run = tmp_path / "prep-x"
+    run.mkdir()
+    _finish(run, "LIGGGHTS exit code 1")
+    assert _state(run)["state"] == "failed"
+    _mark_running(run)  # the next campaign run retries it
+    assert _state(run)["state"] == "running"
+    io.write_json(run / "result.json", {})
+    _finish(run, None)
+    assert _state(run)["state"] == "done" and not (run / "failed.json").exists()
