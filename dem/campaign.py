@@ -314,7 +314,7 @@ def collect_results(spec: CampaignSpec, root):
         if row["kind"] != "collapse" or row["state"] != "done":
             continue
         res = io.read_json(Path(row["run_dir"]) / "result.json")
-        _, fit = load_collapse(row["run_dir"])
+        h, fit = load_collapse(row["run_dir"])
         censored = fit["t50"] is None
         rows.append({
             "campaign": spec.name, "lw": row["lw"], "replica": row["replica"], "gamma": row["gamma"], "f": res["f"],
@@ -323,7 +323,7 @@ def collect_results(spec: CampaignSpec, root):
             "model": fit["model"], "t50": fit["t_record"] if censored else fit["t50"], "t50_censored": censored,
             "collapsed": fit["collapsed"], "phi_f": res["phi_f"],
             "bodies": res["bodies"], "lost_bodies": res["lost_bodies"], "N_mean_dem": res["N_mean_dem"],
-            "h0": res["h0"], "sim_seconds": res["sim_seconds"], "wall_seconds": res.get("wall_seconds"),
+            "h0": res["h0"], "h_end": float(h.h_over_h0.iloc[-1]) * res["h0"], "sim_seconds": res["sim_seconds"], "wall_seconds": res.get("wall_seconds"),
             "run_dir": row["run_dir"],
         })
     return pd.DataFrame(rows)
@@ -349,7 +349,7 @@ def shape_table(tidy, f: float):
     out = []
     for lw, g in tidy.groupby("lw"):
         per_rep = g.groupby("replica")
-        row = {"lw": lw, "collapses": len(g), "censored_tau": int(g.tau_censored.sum()),
+        row = {"lw": lw, "collapses": len(g), "h0_mm": 1e3 * g.h0.mean() if "h0" in g else np.nan, "censored_tau": int(g.tau_censored.sum()),
                "censored_t50": int(g.t50_censored.sum()),
                "phi_f_mean": per_rep.phi_f.first().mean(), "phi_f_sd": per_rep.phi_f.first().std(ddof=1),
                "N_dem_mean": per_rep.N_mean_dem.first().mean(), "N_dem_sd": per_rep.N_mean_dem.first().std(ddof=1)}
@@ -361,6 +361,8 @@ def shape_table(tidy, f: float):
             row[f"tau_median_G{gam:g}"] = gg.tau_fit.median()
             row[f"beta_median_G{gam:g}"] = gg.beta.median()
             row[f"floor_median_G{gam:g}"] = gg.floor.median() if gg.floor.notna().any() else np.nan
+            if "h_end" in gg:
+                row[f"h_end_mm_G{gam:g}"] = 1e3 * gg.h_end.mean()
         ok = g.dropna(subset=["tau"])
         ok = ok[ok.tau > 0]
         d = fit_arrhenius(ok.gamma.to_numpy(), ok.tau.to_numpy(), f)["delta"] \
@@ -493,15 +495,17 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
                      + f" | {fmt(r.slope_t50)} [{fmt(r.slope_t50_lo)}, {fmt(r.slope_t50_hi)}]"
                      + f" | {fmt(r.phi_f_mean, 3)} | {fmt(r.N_dem_mean)} | {fmt(r.core_s_per_sim_s, 0)} |")
     head = ("| campaign | l/w | " + " | ".join(f"τ, β, floor at Γ={g:g}" for g in gammas)
-            + " | Δ′ from τ (free slope) | collapses (τ censored) |")
+            + " | Δ′ from τ (free slope) | collapses (τ censored) | h0 → h at the end / mm, per Γ |")
     lines += ["", "The fitted stretched exponential (medians over replicas; floor: the AICc-preferred model's "
-              "h/h0 plateau, — where the plain model won):", "", head, "|" + "---|" * (head.count("|") - 1)]
+              "h/h0 plateau, — where the plain model won); h0 is the centroid height of the free-standing column "
+              "when the vibration starts (after the tube has gone), h at the end the same at the end of the record:", "", head, "|" + "---|" * (head.count("|") - 1)]
     for _, r in study.iterrows():
         cells = [f"{fmt(r.get(f'tau_median_G{g:g}'))} s, {fmt(r.get(f'beta_median_G{g:g}'))}, "
                  f"{fmt(r.get(f'floor_median_G{g:g}'))}" for g in gammas]
         lines.append(f"| {r.campaign} | {r.lw:g} | " + " | ".join(cells)
                      + f" | {fmt(r.slope_tau)} [{fmt(r.slope_tau_lo)}, {fmt(r.slope_tau_hi)}]"
-                     + f" | {int(r.collapses)} ({int(r.censored_tau)}) |")
+                     + f" | {int(r.collapses)} ({int(r.censored_tau)}) | {fmt(r.h0_mm)} → "
+                     + ", ".join(fmt(r.get(f"h_end_mm_G{g:g}")) for g in gammas) + " |")
     if missing:
         lines += ["", f"Not run yet (no finished collapses): {', '.join(missing)}."]
     lines += ["", "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
