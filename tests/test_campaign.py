@@ -137,7 +137,9 @@ def test_example_specs_are_valid():
 def test_study_specs_are_valid_and_share_one_store():
     specs = [CampaignSpec.from_toml(p) for p in sorted((Path(__file__).parent.parent / "studies").rglob("*.toml"))]
     assert len(specs) >= 10
-    assert {s.root() for s in specs} == {Path("runs/fidelity")}
+    stores = {s.name: s.root() for s in specs}
+    assert stores.pop("shapes") == Path("runs/quick")  # extends examples/quick.toml's store
+    assert set(stores.values()) == {Path("runs/fidelity")}
 
 
 def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
