@@ -267,6 +267,11 @@ def study_figures(out: Path, tidy, study) -> list[Path]:
         row = study[(study.campaign == camp) & (study.lw == lw)].iloc[0]
         label = f"{camp}, l/w {lw:g}" + (f": Δ′ = {row.slope_t50:.1f}" if np.isfinite(row.slope_t50) else "")
         arrhenius_points(ax, runs, row, f, f"C{k % 10}", label)
+    x = 1 / tidy.gamma.to_numpy()
+    y = np.log(f * tidy.t50.to_numpy())
+    xs = np.linspace(x.min(), x.max(), 10)
+    ax.plot(xs, y.mean() + 10 * (xs - x.mean()), ":", color="0.5", lw=1.2,
+            label=r"slope 10: the paper's $\Delta$ (placed at the data's mean)")
     ax.set_xlabel(r"1/$\Gamma$")
     ax.set_ylabel(r"ln(f $t_{50}$)")
     ax.set_title("open triangles: still above half height at the end (lower bounds)", fontsize=8)
