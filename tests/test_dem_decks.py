@@ -180,3 +180,10 @@ def test_rolling_resistance_enters_the_contact_model(tmp_path):
         assert ("coefficientRollingFriction" in deck) == present
         if present:
             assert deck.count("rolling_friction epsd2") == 1 + deck.count("fix walls")
+
+
+def test_paper_preset_material_is_refined_not_replaced_by_overrides():
+    spec = column_spec(0.4, preset="paper", material={"friction": 0.8})
+    assert spec.material.youngs == 1.0e8 and spec.material.friction == 0.8
+    assert column_spec(0.4, preset="paper", material={"youngs": 1e7}).material.youngs == 1e7
+    assert column_spec(0.4).material.youngs == 1e7 and column_spec(0.4).dt_fraction == 0.2

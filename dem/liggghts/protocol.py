@@ -158,7 +158,10 @@ PRESETS: dict[str, dict] = {
     # 0.2 Rayleigh times: t50, tau and the floor agree with 0.1 within the replica
     # spread at half the cost (docs/dem-validity.md, "Time step")
     "quick": {"dt_fraction": 0.2},
+    # the experiment's column and protocol; E = 1e8 Pa (closer to steel than 1e7, which lets the
+    # column slump further at Gamma = 1.5: docs/dem-validity.md, "Stiffness"), time step 0.1
     "paper": {
+        "material": {"youngs": 1.0e8},
         "tube_diameter": 0.044,
         "column_height": 0.03,
         "t_prep": 20.0,
@@ -174,15 +177,18 @@ def column_spec(lw: float, seed: int = 1, preset: str = "quick", **overrides) ->
     if preset not in PRESETS:
         raise InputError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     params = {**PRESETS[preset], **overrides}
+    base_mat, over_mat = PRESETS[preset].get("material"), overrides.get("material")
+    if isinstance(base_mat, dict) and isinstance(over_mat, dict):  # overrides refine the preset's material
+        params["material"] = {**base_mat, **over_mat}
     for key in ("ramp_periods", "chunk_periods"):  # whole numbers of periods
         if key in params:
             params[key] = int(params[key])
     mat = params.pop("material", None)
-    if isinstance(mat, dict):
-        params["material"] = Material(**mat)
-    elif mat is not None:
-        params["material"] = mat
     try:
+        if isinstance(mat, dict):
+            params["material"] = Material(**mat)
+        elif mat is not None:
+            params["material"] = mat
         spec = ColumnSpec(lw=float(lw), seed=int(seed), preset=preset, **params)
     except TypeError as exc:
         raise InputError(f"unknown column parameter: {exc}") from None
