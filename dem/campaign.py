@@ -382,7 +382,8 @@ def shape_table(tidy, f: float):
 
 
 def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
-    """``root/report/``: collapses.parquet/.csv, shapes.csv, figures and index.md."""
+    """``root/report/`` (``root/report-NAME/`` in a store named otherwise, which
+    other campaigns may share): collapses.parquet/.csv, shapes.csv, figures and index.md."""
     import numpy as np
     import pandas as pd
 
@@ -390,7 +391,9 @@ def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
     from postprocess.fits import weighted_peak
 
     root = Path(root)
-    rep = io.ensure_writable_dir(root / "report", option="report directory")
+    # campaigns sharing a store each get their own report
+    rep = io.ensure_writable_dir(root / ("report" if root.name == spec.name else f"report-{spec.name}"),
+                                 option="report directory")
     tidy = collect_results(spec, root)
     if tidy.empty:
         raise InputError(f"{root}: no finished collapses to report (run the campaign first)")

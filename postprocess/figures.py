@@ -225,6 +225,10 @@ def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
             ax.errorbar(s.lw, s[name], yerr=[s[name] - s[f"{name}_lo"], s[f"{name}_hi"] - s[name]], fmt="o",
                         color=col, ms=4, capsize=2, label=label)
     ax.axvspan(0.394 - 0.045, 0.394 + 0.045, color="0.85", zorder=0, label="paper: max of Δ")
+    lo, hi = ax.get_ylim()
+    if hi > 30:  # an interval made open-ended by censoring would squash the rest
+        ax.set_ylim(lo, 30)
+        ax.text(0.99, 0.98, "intervals cut at 30", transform=ax.transAxes, ha="right", va="top", fontsize=7)
     ax.set_xlabel("l/w")
     ax.set_ylabel(r"$\Delta$")
     ax.set_title(r"Fig. 4b: $\Delta$ against l/w (95 % CI)")
