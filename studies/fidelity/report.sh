@@ -13,7 +13,7 @@ group stiffness  dt_0.2.toml youngs_1e8.toml
 group preparation dt_0.2.toml prep_5s.toml
 group surface    dt_0.2.toml spacing_0.5.toml section_flat.toml
 group geometry   dt_0.2.toml lift.toml height_2.6w.toml
-group vibration  gamma_scan.toml
+group vibration  gamma_scan.toml long_low_gamma.toml
 group standing   standing_baseline.toml standing_restitution_0.2.toml standing_friction_0.8.toml \
                  standing_youngs_1e8.toml standing_prep_5s.toml
 group all        dt_0.2.toml dt_0.1.toml restitution_0.2.toml friction_0.2.toml friction_0.8.toml rolling_0.1.toml \
