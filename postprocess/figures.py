@@ -297,14 +297,18 @@ def study_figures(out: Path, tidy, study) -> list[Path]:
             # a run stopped early (fallen below stop_fraction) keeps its last value
             ys = np.array([np.interp(grid, c.t, c.h_over_h0) for c in curves])
             med = np.median(ys, axis=0)
-            ax.plot(grid, med, "-", color=f"C{k % 10}", lw=1.2, label=f"{camp}, l/w {lw:g} ({len(curves)})")
+            ax.plot(grid, med, "-", color=f"C{k % 10}", lw=1.2, label=f"{camp}, l/w {lw:g}")
             for y in ys:
                 ax.plot(grid, y, "-", color=f"C{k % 10}", lw=0.4, alpha=0.35)
         ax.axhline(0.5, color="0.7", lw=0.8, ls=":")
         ax.set_xlabel("t from the start of the vibration / s")
         ax.set_title(fr"$\Gamma$ = {g:g}")
     axes[0, 0].set_ylabel(r"$h/h_0$ (thin: replicas, thick: median)")
-    axes[0, -1].legend(frameon=False, fontsize=6)
+    labelled = {}
+    for ax in axes[0]:  # one legend for every campaign, whichever panels it appears in
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            labelled.setdefault(label, handle)
+    axes[0, -1].legend(labelled.values(), labelled.keys(), frameon=False, fontsize=6)
     fig.tight_layout()
     paths.append(out / "collapse_curves.png")
     _save(fig, paths[-1])
