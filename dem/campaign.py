@@ -329,6 +329,11 @@ def collect_results(spec: CampaignSpec, root):
     return pd.DataFrame(rows)
 
 
+def fmt(v, p: int = 2) -> str:
+    """A number for the Markdown tables: ``p`` decimals, or a dash when missing."""
+    return "—" if v is None or not math.isfinite(v) else f"{v:.{p}f}"
+
+
 def _fmt_ci(est) -> tuple:
     return (est.value, est.ci_low, est.ci_high) if est is not None else (float("nan"),) * 3
 
@@ -418,7 +423,6 @@ def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
              f"f = {spec.f:g} Hz, Γ = {', '.join(f'{g:g}' for g in spec.gammas)}, {spec.replicas} replica(s).", "",
              "| l/w | Δ from τ, 95 % CI | Δ from t50, 95 % CI | free-intercept slope Δ′ (t50), 95 % CI | φ_f | ⟨N⟩ DEM |",
              "|---|---|---|---|---|---|"]
-    fmt = lambda v: "—" if v is None or not np.isfinite(v) else f"{v:.2f}"
     for _, r in shapes.iterrows():
         lines.append(f"| {r.lw:g} | {fmt(r.delta_tau)} [{fmt(r.delta_tau_lo)}, {fmt(r.delta_tau_hi)}] | "
                      f"{fmt(r.delta_t50)} [{fmt(r.delta_t50_lo)}, {fmt(r.delta_t50_hi)}] | "
@@ -460,10 +464,11 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
             continue
         tidies.append(tidy)
         preps = [r for r in campaign_status(spec, root) if r["kind"] == "prepare" and r["state"] == "done"]
-        prep_wall = [io.read_json(Path(r["run_dir"]) / "result.json").get("wall_seconds") or np.nan for r in preps]
         table = shape_table(tidy, spec.f)
         for _, r in table.iterrows():
             g = tidy[tidy.lw == r.lw]
+            prep_wall = [io.read_json(Path(p["run_dir"]) / "result.json").get("wall_seconds") or np.nan
+                         for p in preps if p["lw"] == r.lw]
             rows.append({"campaign": spec.name, "settings": _settings(spec), **r.to_dict(),
                          "prep_core_s": float(np.nanmean(prep_wall)) if prep_wall else np.nan,
                          "collapse_core_s": float(g.wall_seconds.mean()),
@@ -476,7 +481,6 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
     io.write_csv(out / "study.csv", study)
     figs = figures.study_figures(out, tidy, study)
     gammas = sorted(tidy.gamma.unique())
-    fmt = lambda v, p=2: "—" if v is None or not np.isfinite(v) else f"{v:.{p}f}"
     head = ("| campaign | settings | l/w | " + " | ".join(f"t50 at Γ={g:g} / s" for g in gammas)
             + " | Δ (origin) | Δ′ (free slope) | φ_f | ⟨N⟩ | core-s per sim-s |")
     lines = [f"# Study: {', '.join(s.name for s in specs)}", "",

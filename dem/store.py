@@ -65,8 +65,6 @@ def done(run_dir: Path):
     return rec
 
 
-
-
 def as_floats(obj):
     """A copy of nested dicts/lists with every number (not bool) as a float, so that
     an int and a float of the same value are recorded, and hashed, alike."""

@@ -259,7 +259,7 @@ def study_figures(out: Path, tidy, study) -> list[Path]:
     """A factor study's figures: ln(f t50) against 1/Gamma per campaign (with
     censored runs as open triangles and both Arrhenius fits), and the median
     h/h0(t) over replicas per campaign, one panel per Gamma."""
-    from dem.liggghts.column import load_collapse
+    from dem.liggghts.column import collapse_series
 
     plt = _plt()
     out = Path(out)
@@ -290,7 +290,7 @@ def study_figures(out: Path, tidy, study) -> list[Path]:
         ax = axes[0, j]
         for k, (camp, lw) in enumerate(groups):
             runs = tidy[(tidy.campaign == camp) & (tidy.lw == lw) & (tidy.gamma == g)]
-            curves = [load_collapse(d)[0] for d in runs.run_dir]
+            curves = [collapse_series(d) for d in runs.run_dir]
             if not curves:
                 continue
             grid = np.linspace(0, max(c.t.max() for c in curves), 200)

@@ -55,12 +55,12 @@ def sphere_chain(shape: Shape, spacing: float, thickness: float | None = None,
         raise ValueError(f"need 0 < thickness <= width, got {thickness!r}, {width!r}")
     span = width - thickness
     n_chains = 1 if span <= 1e-12 * width else int(math.ceil(span / thickness - 1e-9)) + 1
-    offsets = [0.0] if n_chains == 1 else np.linspace(-span / 2, span / 2, n_chains)
     if n_chains == 1:  # the centre line, piece by piece in the shape's segment order
         chains = [list(shape.segments)]
     else:
         centre = _centre_polyline(shape)
-        chains = [list(zip(p[:-1], p[1:])) for p in (_offset_polyline(centre, float(off)) for off in offsets)]
+        lines = (_offset_polyline(centre, float(off)) for off in np.linspace(-span / 2, span / 2, n_chains))
+        chains = [list(zip(p[:-1], p[1:])) for p in lines]
     pts: list[np.ndarray] = []
     for pieces in chains:
         chain: list[np.ndarray] = []

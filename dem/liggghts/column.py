@@ -330,16 +330,20 @@ def collapse_fit(series) -> dict:
     }
 
 
-def load_collapse(run_dir):
-    """``(h, fit)`` of a finished collapse run from its ``h.csv``, refitted with
-    the current code (no LIGGGHTS): ``h`` has t in s from the start of the
+def collapse_series(run_dir):
+    """A finished collapse run's ``h.csv`` with t in s from the start of the
     vibration.  Runs written before the time origin moved there (their t started
     at the end of the ramp) are shifted back by their ramp."""
     import pandas as pd
 
     run_dir = Path(run_dir)
     series = pd.read_csv(run_dir / "h.csv")
-    res = io.read_json(run_dir / "result.json")
-    if res.get("t_from_ramp_end"):
+    if io.read_json(run_dir / "result.json").get("t_from_ramp_end"):
         series["t"] = series["t"] + io.read_json(run_dir / "timing.json")["ramp"]
+    return series
+
+
+def load_collapse(run_dir):
+    """``(h, fit)``: :func:`collapse_series`, refitted with the current code (no LIGGGHTS)."""
+    series = collapse_series(run_dir)
     return series, collapse_fit(series)

@@ -45,8 +45,8 @@ class ColumnSpec:
     w: float = 0.0117  # backbone length between arm centre lines, m
     d_over_w: float = 1.0 / 14.0  # rod diameter / w
     spacing: float = 1.0  # sphere spacing along the centre line, in D
-    section_thickness: float = 1.0  # sphere diameter, in D (the rod's thickness in the u's plane)
-    section_width: float = 1.0  # in D; > thickness: a flat section of parallel sphere chains
+    section_thickness: float = 1.0  # sphere diameter, in D (the rod's thickness normal to the u's plane)
+    section_width: float = 1.0  # in D, within the u's plane; > thickness: a flat rod of parallel sphere chains
     tube_diameter: float = 2.3 * 0.0117  # m
     column_height: float = 1.4 * 0.0117  # target packed height h0, m
     phi_guess: float = 0.2  # packing fraction used to size the pour
