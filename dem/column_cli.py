@@ -41,6 +41,10 @@ def add_parser(sub) -> None:
                            help="record every clump-clump contact in these windows (s from the vibration "
                                 "start), e.g. 0.5:0.2,3:0.2; see --contact-every")
             p.add_argument("--contact-every", type=int, default=50, help="steps between contact records (default 50)")
+            p.add_argument("--collapse-set", action="append", metavar="KEY=VALUE",
+                           help="a setting of the collapses only, not of the preparation (the same prepared "
+                                "column): f, friction, wall_friction, tube_friction, restitution, "
+                                "rolling_friction, tangential; e.g. tangential=no_history, f=15")
             p.add_argument("--jobs", type=int, default=2, help="collapses run side by side (default 2)")
     add_fit_parser(cs)
     cs.add_parser("params", help="the column parameters (--set KEY=VALUE): type, unit, allowed range, presets")
@@ -136,17 +140,18 @@ def run(args) -> int:
     if args.jobs < 1:
         raise InputError(f"jobs must be an integer >= 1, got {args.jobs}")
     from .liggghts.column import _contact_windows
-    from .liggghts.protocol import PARAM
+    from .liggghts.protocol import PARAM, collapse_overrides, with_collapse_overrides
 
     t_record = spec.t_collapse if args.t_collapse is None else PARAM["t_collapse"].parse(args.t_collapse)
     contacts = parse_contact_windows(args.contact_windows, args.contact_every)
-    _contact_windows(spec, contacts, t_record)  # checked here, before the preparation runs
+    collapse_set = collapse_overrides(args.collapse_set)
+    _contact_windows(with_collapse_overrides(spec, collapse_set), contacts, t_record)  # checked before the preparation
     prep = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
         # one bar per collapse running side by side, each on its own line
         futures = [pool.submit(collapse, prep["run_dir"], spec, g, args.t_collapse, 10, args.tube_removal,
                                args.liggghts, args.templates, args.timeout, contacts,
-                               progress=progress and {"position": k % args.jobs})
+                               progress=progress and {"position": k % args.jobs}, collapse_set=collapse_set)
                    for k, g in enumerate(gammas)]
         results = [fut.result() for fut in futures]
     for res in results:

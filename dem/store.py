@@ -348,14 +348,16 @@ def prepare_dir(root, spec, template_dir: str | None = None) -> Path:
 
 def collapse_params(prep_name: str, gamma: float, t_collapse: float, dump_periods: int = 10,
                     tube_removal: str = "instant", contacts: dict | None = None,
-                    template_dir: str | None = None) -> dict:
+                    template_dir: str | None = None, collapse_set: dict | None = None) -> dict:
     """Parameters that name a collapse run of the preparation ``prep_name`` (a contact-level
-    record and a template override enter only when present, so the names of ordinary runs
-    do not change)."""
+    record, the collapse's own settings, ``collapse_set`` (flat: ``{"f": 15.0}``), and a
+    template override enter only when present, so the names of ordinary runs do not change)."""
     params = {"kind": "collapse", "prep": prep_name, "gamma": gamma, "t_collapse": t_collapse,
               "dump_periods": dump_periods, "tube_removal": tube_removal}
     if contacts:
         params["contacts"] = contacts
+    if collapse_set:
+        params["set"] = as_floats(dict(sorted(collapse_set.items())))
     params.update(_deck(template_dir))
     return params
 
@@ -365,7 +367,9 @@ def collapse_prefix(gamma: float) -> str:
 
 
 def collapse_dir(prep_dir, gamma: float, t_collapse: float, dump_periods: int = 10,
-                 tube_removal: str = "instant", template_dir: str | None = None) -> Path:
+                 tube_removal: str = "instant", template_dir: str | None = None,
+                 collapse_set: dict | None = None) -> Path:
     prep_dir = prep_dir if isinstance(prep_dir, Path) else Path(prep_dir)
-    params = collapse_params(prep_dir.name, gamma, t_collapse, dump_periods, tube_removal, template_dir=template_dir)
+    params = collapse_params(prep_dir.name, gamma, t_collapse, dump_periods, tube_removal, template_dir=template_dir,
+                             collapse_set=collapse_set)
     return RunDir.at(prep_dir, collapse_prefix(gamma), params).path

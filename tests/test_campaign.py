@@ -6,34 +6,10 @@ from pathlib import Path
 
 import pytest
 
+from campaign_specs import write_spec
 from dem.campaign import CampaignSpec, campaign_status, run_campaign
 
 pytestmark = pytest.mark.liggghts
-
-TINY = """
-name = "{name}"
-shapes = [0.3, 0.6]
-gammas = [2.0, 3.0]
-replicas = 1
-seed = 5
-t_collapse = 0.1333
-[overrides]
-t_prep = 0.0667
-t_settle = 0.02
-t_rest = 0.0333
-ramp_periods = 2
-column_height = 0.005
-tube_diameter = 0.018
-plate_half_width = 0.04
-{extra}
-"""
-
-
-def write_spec(tmp_path, name="tiny", extra=""):
-    path = tmp_path / f"{name}.toml"
-    path.write_text(TINY.format(name=name, extra=extra))
-    return path
-
 
 @pytest.fixture(scope="module")
 def client():

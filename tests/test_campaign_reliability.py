@@ -14,7 +14,7 @@ import pytest
 import fake_liggghts
 from dem.campaign import CampaignSpec, campaign_status, run_campaign
 
-from test_campaign import TINY
+from campaign_specs import TINY
 
 pytestmark = pytest.mark.slow
 

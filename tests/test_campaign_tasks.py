@@ -13,28 +13,11 @@ from pathlib import Path
 import pytest
 
 import fake_liggghts
+from campaign_specs import TINY
 from dem import campaign, io
 from dem.campaign import (LOCK, STALE_AFTER, CampaignSpec, _run_locked, _spec_json, _state, campaign_status,
                           collapse_task, format_status, prepare_task)
 from dem.liggghts import column
-
-SPEC = """
-name = "{name}"
-shapes = [0.3, 0.6]
-gammas = [2.0, 3.0]
-replicas = 1
-seed = 5
-t_collapse = 0.1333
-[overrides]
-t_prep = 0.0667
-t_settle = 0.02
-t_rest = 0.0333
-ramp_periods = 2
-column_height = 0.005
-tube_diameter = 0.018
-plate_half_width = 0.04
-"""
-
 
 @pytest.fixture
 def fake(tmp_path, monkeypatch):
@@ -49,7 +32,7 @@ def fake(tmp_path, monkeypatch):
 
 def tiny(tmp_path, name="tasks"):
     path = tmp_path / f"{name}.toml"
-    path.write_text(SPEC.format(name=name))
+    path.write_text(TINY.format(name=name, extra=""))
     return CampaignSpec.from_toml(path)
 
 
@@ -248,7 +231,7 @@ def test_a_campaign_over_particle_families_runs_each_and_reports_them_apart(tmp_
     from dem.campaign import write_report
 
     path = tmp_path / "families.toml"
-    path.write_text(SPEC.format(name="families").replace(
+    path.write_text(TINY.format(name="families", extra="").replace(
         "shapes = [0.3, 0.6]", 'shapes = [0.4, {shape = "z", lw = 0.4}, {shape = "bent", lw = 0.4, angle = 60}]')
         .replace("tube_diameter = 0.018", "tube_diameter = 0.022"))
     spec = CampaignSpec.from_toml(path)
@@ -270,3 +253,30 @@ def test_a_campaign_over_particle_families_runs_each_and_reports_them_apart(tmp_
     assert sorted(shapes["shape"]) == ["bent60", "u", "z"] and (shapes.collapses == 2).all()
     assert {p.name for p in rep.glob("fig3b_*.png")} == {"fig3b_lw0.400.png", "fig3b_z_lw0.400.png",
                                                          "fig3b_bent60_lw0.400.png"}
+
+
+def test_collapse_overrides_share_the_preparations_and_name_their_own_collapses(tmp_path, fake):
+    from dem.campaign.spec import expand
+    from dem.errors import InputError
+
+    base = tiny(tmp_path, "base")
+    path = tmp_path / "own.toml"
+    path.write_text(TINY.format(name="own", extra='[collapse_overrides]\ntangential = "no_history"\nf = 15'))
+    own = CampaignSpec.from_toml(path)
+    root = tmp_path / "runs"
+    b, o = expand(base), expand(own)
+    assert [r.prep_dir(root) for r in b] == [r.prep_dir(root) for r in o]  # the same prepared packings
+    for rb, ro in zip(b, o):
+        assert (rb.run_dir(root) == ro.run_dir(root)) == (rb.kind == "prepare")
+    assert "collapse f=15, collapse tangential=no_history" in own.settings()
+    # the task runs the collapse with its own settings, under the name the status looks for
+    prep = prepare_task(_spec_json(o[0].column), str(root))
+    rec = collapse_task(prep, 2.0, o[2].t_collapse, collapse_set=o[2].collapse_set)
+    assert rec["status"] == "done" and Path(rec["run_dir"]) == o[2].run_dir(root)
+    assert io.read_json(Path(rec["run_dir"]) / "params.json")["set"] == {"f": 15.0, "tangential": "no_history"}
+    deck = (Path(rec["run_dir"]) / "collapse.in").read_text()
+    assert "tangential no_history" in deck
+    assert [r["state"] for r in campaign_status(own, root)][:3] == ["done", "done", "pending"]
+    path.write_text(TINY.format(name="bad", extra="[collapse_overrides]\nyoungs = 1e8"))
+    with pytest.raises(InputError, match="^youngs cannot differ between a preparation and its collapse"):
+        CampaignSpec.from_toml(path)

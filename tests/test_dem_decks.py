@@ -38,7 +38,8 @@ def golden_context(kind):
     else:
         ctx.update({"restart": "../column.restart", "tube_removal": "instant", "lift_speed": 0.05, "lift_steps": 0,
                     "dump_every": 52020, "collapse_steps": 286110, "chunk_steps": 26010, "n_chunks": 11,
-                    "stop_fraction": 0.25, "bodies": 140, "contact_windows": [], "contact_every": 0})
+                    "stop_fraction": 0.25, "bodies": 140, "contact_windows": [], "contact_every": 0,
+                    "wait_steps": 0, "mesh_suffix": ""})
     return ctx
 
 
@@ -67,7 +68,9 @@ REAL_SPECS = {
                                  height_tolerance=0.05, prep_dump_periods=20),
 }
 COLLAPSES = {"instant": {}, "lift": {"tube_removal": "lift"}, "kept": {"tube_removal": "kept"},
-             "contacts": {"contacts": {"windows": [[0.5, 0.2], [0.8, 0.1]], "every": 50}}}
+             "contacts": {"contacts": {"windows": [[0.5, 0.2], [0.8, 0.1]], "every": 50}},
+             # a collapse's own settings: a new frequency waits for its next whole period; no_history, friction
+             "set": {"collapse_set": {"f": 20, "tangential": "no_history", "friction": 0.7}}}
 
 
 def stage_input(stage):
@@ -95,7 +98,8 @@ def test_decks_rendered_from_real_specs_match_the_golden_files(tmp_path, monkeyp
     prep, text = stage_input(Preparation(spec, tmp_path))
     assert text == (GOLDEN / f"spec_prepare_{name}.in").read_text()
     assert prep.name == {"quick": "prep-lw0.400-s1-2d974b67e4935e6e"}.get(name, prep.name)
-    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 104040, "spheres_per_body": 27,
+    # a preparation ends on a whole vibration period (its shaking, ramp and rest are whole periods)
+    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
                                               "column_height": 0.0175, "run_dir": str(prep.path)})
     timing = json.loads((GOLDEN / "spec_timing.json").read_text())
     for case, kw in COLLAPSES.items():

@@ -277,3 +277,33 @@ def test_a_z_column_prepares_and_collapses_in_liggghts(tmp_path):
     assert prep["N_mean_dem"] > 0 and u["N_mean_dem"] > 0 and prep["N_mean_dem"] != u["N_mean_dem"]
     res = collapse(prep["run_dir"], spec, 2.5, dump_periods=2)
     assert res["bodies"] == prep["bodies"] and res["lost_bodies"] == 0
+
+
+def test_a_collapse_of_its_own_settings_runs_on_the_same_preparation(prepared):
+    """f, friction and the tangential model set for the collapse only: LIGGGHTS takes them from
+    the restart's preparation; the vibration starts on a whole period of the new frequency."""
+    spec, root, prep = prepared
+    before = Path(prep["run_dir"], "result.json").read_text()
+    own = {"f": 20, "tangential": "no_history", "friction": 0.7}
+    res = collapse(prep["run_dir"], spec, 2.0, dump_periods=2, collapse_set=own)
+    run = Path(res["run_dir"])
+    plain = Path(collapse(prep["run_dir"], spec, 2.0, dump_periods=2)["run_dir"])
+    assert run.parent == plain.parent == Path(prep["run_dir"]) and run.name != plain.name
+    assert res["f"] == 20.0 and res["collapse_set"] == {"f": 20.0, "friction": 0.7, "tangential": "no_history"}
+    assert json.loads((run / "params.json").read_text())["set"] == res["collapse_set"]
+    assert Path(prep["run_dir"], "result.json").read_text() == before  # the preparation is untouched
+    deck = (run / "collapse.in").read_text()
+    assert "pair_style      gran model hertz tangential no_history" in deck and "0.7 0.5 0.5" in deck
+    tm = json.loads((run / "timing.json").read_text())
+    spp20 = column_spec(0.4, seed=3, preset="quick", **{**TINY, "f": 20}).steps_per_period
+    assert tm["steps_per_period"] == spp20 and tm["t0_step"] % spp20 == 0
+    wait = tm["t0_step"] - prep["steps"]
+    assert 0 < wait < spp20 and f"run {wait}" in deck  # the freed column waits for the next whole period
+    phase = read_ave_time(run / "h_phase.txt")
+    assert phase[phase[:, 0] >= tm["t0_step"]][0, 0] == tm["t0_step"]
+    # the phase samples fall once per period of the new frequency, from the vibration start
+    steps = phase[phase[:, 0] >= tm["t0_step"], 0]
+    assert (np.diff(np.unique(steps)) == spp20).all()
+    assert res["sim_seconds"] == pytest.approx(tm["collapse_steps"] * tm["dt"])
+    h = pd.read_csv(run / "h.csv")
+    assert np.isfinite(h["h_phase_over_h0"]).all() and h["h_phase_over_h0"].iloc[0] == pytest.approx(1, abs=0.05)

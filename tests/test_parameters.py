@@ -171,3 +171,30 @@ def test_zero_workers_and_a_missing_mc_table_are_errors(tmp_path, capsys):
         code, err = run_main(argv + ["--root", str(tmp_path / "runs")], capsys)
         assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
         assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("items, message", [
+    ({"youngs": 1e8}, r"^youngs cannot differ between a preparation and its collapse .*a collapse may set f, "),
+    ({"t_prep": 5}, r"^t_prep cannot differ"),
+    ({"tangential": "none"}, r"^tangential must be one of history, no_history, got 'none'$"),
+    ({"f": 0.5}, r"^f must be in \(1, 1000\] Hz, got 0.5$"),
+    ({"fricton": 0.7}, r"did you mean friction\?"),
+])
+def test_a_collapse_may_set_only_the_vibration_and_the_contact_coefficients(items, message):
+    from dem.liggghts.protocol import collapse_overrides
+
+    with pytest.raises(InputError, match=message):
+        collapse_overrides(items)
+
+
+def test_collapse_overrides_are_flat_sorted_and_applied_to_a_copy():
+    from dem.liggghts.protocol import collapse_overrides, with_collapse_overrides
+
+    assert collapse_overrides(["tangential=no_history", "f=15", "friction=0.7"]) == \
+        {"f": 15.0, "friction": 0.7, "tangential": "no_history"}
+    spec = column_spec(0.4)
+    own = with_collapse_overrides(spec, {"f": 15, "friction": 0.7})
+    assert (own.f, own.material.friction, own.material.wall_friction) == (15.0, 0.7, spec.material.wall_friction)
+    assert (spec.f, spec.material.friction) == (30.0, 0.5)
+    assert own.steps_per_period == 2 * spec.steps_per_period
+    assert with_collapse_overrides(spec, {}) is spec

@@ -16,6 +16,8 @@ A campaign spec is a TOML file::
                                 # share every identical run (same parameters, same hash)
     [overrides]                 # optional: any column parameter, e.g. youngs = 1e8, friction = 0.3
     friction = 0.5
+    [collapse_overrides]        # optional: the collapses' own f, friction, tangential, ... (not the
+    tangential = "no_history"   # preparations': a hypothesis tested on the same prepared packings)
 
 Each (l/w, replica) has one preparation, shared by its collapses at every
 Gamma.  The runs live in the ordinary run store (``prep-*/collapse-*``), so a

@@ -38,7 +38,7 @@ def run_campaign(spec: CampaignSpec, root, client, progress: bool = True) -> lis
         futures.append(pf)
         for run in collapses:
             futures.append(client.submit(collapse_task, pf, run.gamma, run.t_collapse, run.tube_removal,
-                                         key=f"collapse-lw{lw:g}-r{r}-g{run.gamma:g}-{token}-{stamp}"))
+                                         run.collapse_set, key=f"collapse-lw{lw:g}-r{r}-g{run.gamma:g}-{token}-{stamp}"))
     records = []
     bar = tqdm(total=len(futures), desc=f"campaign {spec.name}", unit="run", disable=not progress,
                dynamic_ncols=True)

@@ -14,12 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError
-from ..liggghts.protocol import GAMMA_RANGE, column_spec, parse_overrides
+from ..liggghts.protocol import GAMMA_RANGE, collapse_overrides, column_spec, parse_overrides
 from ..store import collapse_dir, prepare_dir
 
 SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "t_collapse_at",
-             "tube_removal", "overrides",
-             "store"}
+             "tube_removal", "overrides", "collapse_overrides", "store"}
 TUBE_REMOVALS = ("instant", "lift")
 
 
@@ -36,6 +35,9 @@ class CampaignSpec:
     t_collapse_at: dict = field(default_factory=dict)  # {gamma: seconds}
     tube_removal: str = "instant"
     overrides: dict = field(default_factory=dict)
+    #: the collapses' own settings (protocol.COLLAPSE_SETTABLE: f, friction, tangential, ...), applied to
+    #: preparations made without them: a hypothesis tested on the same prepared packings
+    collapse_overrides: dict = field(default_factory=dict)
     store: str | None = None
 
     @classmethod
@@ -75,6 +77,7 @@ class CampaignSpec:
                    t_collapse_at=_records(data.get("t_collapse_at", {})),
                    tube_removal=_typed(data, "tube_removal", str, "instant"),
                    overrides=_typed(data, "overrides", dict, {}),
+                   collapse_overrides=_typed(data, "collapse_overrides", dict, {}),
                    store=_typed(data, "store", str))
         spec.validate()
         return spec
@@ -99,6 +102,7 @@ class CampaignSpec:
             raise InputError(f"tube_removal must be one of {', '.join(TUBE_REMOVALS)}, got {self.tube_removal!r}")
         for lw, shape in self.particles():  # validates lw, the shapes, f, preset and every override
             self.column(lw, 0, shape)
+        self.collapse_set()
 
     def particles(self) -> list[tuple[float, dict]]:
         """``(lw, shape)`` of each entry of ``shapes``: a number is a u at that l/w ({});
@@ -145,6 +149,10 @@ class CampaignSpec:
         return column_spec(lw, self.seed + replica, self.preset, shape=shape, f=self.f,
                            **parse_overrides(self.overrides))
 
+    def collapse_set(self) -> dict:
+        """The collapses' own settings, checked and flat (:func:`~..liggghts.protocol.collapse_overrides`)."""
+        return collapse_overrides(self.collapse_overrides)
+
     def settings(self) -> str:
         """What sets this campaign apart from others: its preset and overrides, one line."""
         parts = [f"{self.preset}"] + [f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}"
@@ -155,6 +163,8 @@ class CampaignSpec:
             parts.append(f"t_collapse(Γ={g:g})={t:g}")
         if self.tube_removal != "instant":
             parts.append(f"tube_removal={self.tube_removal}")
+        for k, v in self.collapse_set().items():
+            parts.append(f"collapse {k}={v:g}" if isinstance(v, float) else f"collapse {k}={v}")
         return ", ".join(parts)
 
 
@@ -212,6 +222,7 @@ class Run:
     gamma_index: int | None = None
     t_collapse: float | None = None
     tube_removal: str = "instant"
+    collapse_set: dict = field(default_factory=dict, compare=False)  # a collapse's own settings (flat)
 
     def prep_dir(self, root) -> Path:
         """Where this run's preparation lives in the store ``root``."""
@@ -223,7 +234,8 @@ class Run:
             prep_dir = self.prep_dir(root)
         if self.kind == "prepare":
             return prep_dir
-        return collapse_dir(prep_dir, self.gamma, self.t_collapse, tube_removal=self.tube_removal)
+        return collapse_dir(prep_dir, self.gamma, self.t_collapse, tube_removal=self.tube_removal,
+                            collapse_set=self.collapse_set)
 
     def describe(self) -> dict:
         """The run as the task list gives it: kind, lw, replica (and gamma for a collapse)."""
@@ -240,6 +252,7 @@ def expand(spec: CampaignSpec) -> list[Run]:
     collapse (by preparation, then Gamma in the spec's order)."""
     preps, collapses = [], []
     n_prep = len(spec.shapes) * spec.replicas  # the collapses are numbered after every preparation
+    collapse_set = spec.collapse_set()
     for lw, shape in spec.particles():
         for r in range(spec.replicas):
             column = spec.column(lw, r, shape)
@@ -248,7 +261,7 @@ def expand(spec: CampaignSpec) -> list[Run]:
             preps.append(Run(i, "prepare", lw, r, i, column, label))
             for k, g in enumerate(spec.gammas):
                 collapses.append(Run(n_prep + len(collapses), "collapse", lw, r, i, column, label, g, k,
-                                     spec.record(g, column), spec.tube_removal))
+                                     spec.record(g, column), spec.tube_removal, collapse_set))
     return preps + collapses
 
 

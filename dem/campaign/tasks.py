@@ -53,9 +53,10 @@ def prepare_task(spec_json: str, root: str) -> dict:
             "spec": spec_json}
 
 
-def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_removal: str = "instant") -> dict:
+def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_removal: str = "instant",
+                  collapse_set: dict | None = None) -> dict:
     """Collapse a prepared column at gamma (runs on a worker); a record like :func:`prepare_task`'s
-    (``prep``: the preparation's record).  A preparation run elsewhere is waited for, and its
+    (``prep``: the preparation's record; ``collapse_set``: the collapse's own settings).  A preparation run elsewhere is waited for, and its
     result used."""
     from ..liggghts import column
     from ..store import collapse_params, collapse_prefix
@@ -74,10 +75,11 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_remov
             return {**rec, "status": "failed", "error": f"preparation failed: {prep['error']}"}
         spec = make_spec(prep["spec"])
         t_c = spec.t_collapse if t_collapse is None else t_collapse
-        params = collapse_params(prep_run.name, gamma, t_c, tube_removal=tube_removal)
+        params = collapse_params(prep_run.name, gamma, t_c, tube_removal=tube_removal, collapse_set=collapse_set)
         run = RunDir.at(prep_run.path, collapse_prefix(gamma), params)
         run.ensure(params)
-        status, error = run.run(lambda: column.collapse(prep_run.path, spec, gamma, t_c, tube_removal=tube_removal))
+        status, error = run.run(lambda: column.collapse(prep_run.path, spec, gamma, t_c, tube_removal=tube_removal,
+                                                        collapse_set=collapse_set))
     except Exception as exc:
         status, error = "failed", _failed(run, exc)
     return {**rec, "status": status, "error": error, "run_dir": None if run is None else str(run.path)}
@@ -96,7 +98,8 @@ def run_here(run, root) -> dict:
         if prep.result() is None:
             raise InputError(f"{prep.path}: preparation not finished; run its array task first")
         task = lambda: collapse_task({"status": "done", "run_dir": str(prep.path),  # noqa: E731
-                                      "spec": spec_json(run.column)}, run.gamma, run.t_collapse, run.tube_removal)
+                                      "spec": spec_json(run.column)}, run.gamma, run.t_collapse, run.tube_removal,
+                                     run.collapse_set)
     rec = task()
     if rec["status"] == "elsewhere":  # another driver runs it: wait for it, then take its result (or retry)
         RunDir(rec["run_dir"]).wait_unlocked()

@@ -29,7 +29,7 @@ from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
 from .poses import column_entanglement, fit_poses
 from .progress import RunProgress, StepPlan
-from .protocol import G, GAMMA_RANGE, LIFT_SPEED, ColumnSpec
+from .protocol import G, GAMMA_RANGE, LIFT_SPEED, ColumnSpec, collapse_overrides, with_collapse_overrides
 from .runner import LiggghtsOutputError, binary_version, execute, resolve_binary
 
 PREP_DECK = "prepare.in"
@@ -366,14 +366,21 @@ class Collapse(Stage):
     stays: the in-tube shaking of the preparation goes on).  ``contacts``: a contact-level
     record, ``{"windows": [[start, length], ...] (s from the vibration start, whole periods),
     "every": steps}``: every clump-clump sphere contact is dumped in ``contacts/``.
+    ``collapse_set``: the collapse's own settings (:data:`~.protocol.COLLAPSE_SETTABLE`: the
+    frequency, the contact law's coefficients), applied to ``spec`` (the preparation's), so that
+    a hypothesis is tested on the same prepared packing; they name the run.  A new frequency
+    starts the vibration at the next whole period of its own after the restart (the freed
+    column rests for less than one period).
     """
 
     deck = COLLAPSE_DECK
     template = "collapse.lmp.j2"
 
     def __init__(self, prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None,
-                 dump_periods: int = 10, tube_removal: str = "instant", contacts: dict | None = None, **kw):
+                 dump_periods: int = 10, tube_removal: str = "instant", contacts: dict | None = None,
+                 collapse_set: dict | None = None, **kw):
         super().__init__(spec, **kw)
+        self.collapse_set = collapse_set or {}
         self.prep_dir = Path(prep_dir)
         self.gamma = gamma
         self.t_collapse = spec.t_collapse if t_collapse is None else t_collapse
@@ -392,6 +399,8 @@ class Collapse(Stage):
             raise InputError(f"t_collapse must be > 0 s, got {t_collapse!r}")
         if self.tube_removal not in TUBE_REMOVALS:
             raise InputError(f"tube_removal must be one of {', '.join(TUBE_REMOVALS)}, got {self.tube_removal!r}")
+        self.collapse_set = collapse_overrides(self.collapse_set)
+        self.spec = with_collapse_overrides(self.spec, self.collapse_set)
         self.windows = _contact_windows(self.spec, self.contacts, t_collapse)
 
     def location(self):
@@ -400,8 +409,14 @@ class Collapse(Stage):
         if self.prep is None:
             raise InputError(f"{self.prep_dir}: not a finished preparation (no result.json)")
         params = collapse_params(self.prep_dir.name, self.gamma, self.t_collapse, self.dump_periods,
-                                 self.tube_removal, self.contacts, template_dir=self.template_dir)
+                                 self.tube_removal, self.contacts, template_dir=self.template_dir,
+                                 collapse_set=self.collapse_set)
         return self.prep_dir, collapse_prefix(self.gamma), params
+
+    def prep_tangential(self) -> str:
+        """The preparation's tangential model (its params.json)."""
+        spec = (RunDir(self.prep_dir).params() or {}).get("spec", {})
+        return spec.get("material", {}).get("tangential", "history")
 
     def write_input(self, run: RunDir) -> None:
         spec, prep, run_dir, prep_dir = self.spec, self.prep, run.path, self.prep_dir
@@ -427,11 +442,17 @@ class Collapse(Stage):
             done_steps = b
         n_loop = int(math.ceil((collapse_steps - done_steps) / chunk_steps))
         lift_steps = _steps(spec, 1.2 * prep["column_height"] / LIFT_SPEED) if self.tube_removal == "lift" else 0
-        t0_step = int(prep["steps"]) + lift_steps
+        # the vibration starts on a whole period of its own (phase-0 samples): at once, unless the
+        # collapse sets a frequency of its own
+        wait_steps = -(int(prep["steps"]) + lift_steps) % spp
+        t0_step = int(prep["steps"]) + lift_steps + wait_steps
         ctx = _context(spec, run_dir.name, self.mpi_procs)
         ctx.update({
             "restart": "../column.restart", "clump": {"n": prep["spheres_per_body"]},
             "tube_removal": self.tube_removal, "lift_speed": LIFT_SPEED, "lift_steps": lift_steps,
+            "wait_steps": wait_steps,
+            # another tangential model than the preparation's: fresh meshes, their contact history dropped
+            "mesh_suffix": "" if spec.material.tangential == self.prep_tangential() else "_fresh",
             "vib": {"t0_step": t0_step, "amplitude": spec.amplitude(self.gamma), "omega": 2 * math.pi * spec.f,
                     "ramp": ramp},
             "dump_every": self.dump_periods * spp, "collapse_steps": collapse_steps, "chunk_steps": chunk_steps,
@@ -441,6 +462,8 @@ class Collapse(Stage):
         timing = {"lw": spec.lw, "gamma": self.gamma, "f": spec.f, "dt": spec.dt,
                   "steps_per_period": spec.steps_per_period, "t0_step": t0_step, "ramp": ramp,
                   "collapse_steps": done_steps + n_loop * chunk_steps}
+        if self.collapse_set:
+            timing["collapse_set"] = self.collapse_set
         io.write_json(run_dir / "timing.json", timing)
         self.render(run, ctx)
         # from the restart's step, through the lift, to the end of the record (or DEM_STOP, earlier)
@@ -454,10 +477,11 @@ class Collapse(Stage):
 def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None, dump_periods: int = 10,
              tube_removal: str = "instant", binary: str | None = None, template_dir: str | None = None,
              timeout: float | None = None, contacts: dict | None = None, mpi_procs: int = 1,
-             progress=False) -> dict:
+             progress=False, collapse_set: dict | None = None) -> dict:
     """Collapse the prepared column at ``gamma``; returns the result record (see :class:`Collapse`)."""
-    return Collapse(prep_dir, spec, gamma, t_collapse, dump_periods, tube_removal, contacts, binary=binary,
-                    template_dir=template_dir, timeout=timeout, mpi_procs=mpi_procs, progress=progress).run()
+    return Collapse(prep_dir, spec, gamma, t_collapse, dump_periods, tube_removal, contacts, collapse_set,
+                    binary=binary, template_dir=template_dir, timeout=timeout, mpi_procs=mpi_procs,
+                    progress=progress).run()
 
 
 TUBE_REMOVALS = ("instant", "lift", "kept")
@@ -533,7 +557,8 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
     fit = collapse_fit(series, "phase")
     mean_fit = collapse_fit(series, "mean")
     return {
-        "lw": tm["lw"], "gamma": tm["gamma"], "f": tm["f"], "ramp": ramp, **fit,
+        "lw": tm["lw"], "gamma": tm["gamma"], "f": tm["f"], "collapse_set": tm.get("collapse_set", {}), "ramp": ramp,
+        **fit,
         "fit_mean": {k: mean_fit[k] for k in ("tau", "tau_ci", "tau_fit", "beta", "floor", "t50", "model",
                                                "tau_censored", "series")},
         "phi_f": prep["phi_f"], "bodies": prep["bodies"], "lost_bodies": prep["bodies"] - bodies_end,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from ..errors import InputError
 from ..store import as_floats
@@ -350,6 +350,38 @@ def parse_overrides(items) -> dict:
             out.setdefault("material", {})[key] = p.parse(value)
         else:
             out[key] = p.parse(value)
+    return out
+
+
+#: Parameters a collapse may set apart from its preparation, so that a hypothesis is tested on the
+#: same prepared packing (docs/dem-validity.md, part II): the vibration frequency and the contact
+#: law's coefficients.  Not those that fix the particles, the time step or the prepared overlaps.
+COLLAPSE_SETTABLE = ("f", "friction", "wall_friction", "tube_friction", "restitution", "rolling_friction",
+                     "tangential")
+
+
+def collapse_overrides(items) -> dict:
+    """A collapse's own settings (``--collapse-set``, a campaign's ``[collapse_overrides]``),
+    checked by :data:`PARAMS`, flat and sorted: ``{"f": 15.0, "tangential": "no_history"}``.
+    A parameter outside :data:`COLLAPSE_SETTABLE` is a one-line InputError."""
+    parsed = parse_overrides(items)
+    flat = {**parsed.pop("material", {}), **parsed}
+    for key in flat:
+        if key not in COLLAPSE_SETTABLE:
+            raise InputError(f"{key} cannot differ between a preparation and its collapse (it fixes the particles, "
+                             f"the time step or the packing); a collapse may set {', '.join(COLLAPSE_SETTABLE)}")
+    return {k: float(v) if isinstance(v, (int, float)) else v for k, v in sorted(flat.items())}
+
+
+def with_collapse_overrides(spec: ColumnSpec, items) -> ColumnSpec:
+    """``spec`` (a preparation's) with a collapse's own settings (:func:`collapse_overrides`)."""
+    flat = collapse_overrides(items)
+    if not flat:
+        return spec
+    material = {k: v for k, v in flat.items() if PARAM[k].material}
+    column = {k: v for k, v in flat.items() if not PARAM[k].material}
+    out = replace(spec, **column, material=replace(spec.material, **material))
+    out.validate()
     return out
 
 
