@@ -1,14 +1,15 @@
 """MPI on the experiment's column: `mpirun -np 2` (domain split in x and y, `processors * * 1`)
 against 1 process, the same collapse deck, in the same run (printed, not asserted).
 
-    python benchmarks/bench_mpi.py [--root DIR] [--seconds 0.3]
+    python benchmarks/bench_mpi.py [--root DIR] [--seconds 0.3] [--repeats 2] [--prepare-only]
 
-The column is the experiment's (tube 4.4 cm, prepared height 3 cm at phi_prep 0.195: about 590
+The column is the experiment's (tube 4.4 cm, prepared height 3 cm at phi_prep 0.195: about 1,070
 clumps at l/w = 0.4) with the quick preset's material and time step and a short preparation
 (`t_prep` 0.2 s: the speed of a step depends on the number of spheres and contacts, not on how
 long the column was shaken).  It is prepared once into ROOT (reused on a rerun); each
-collapse then runs `--seconds` of Gamma = 2 from the same restart, once with 1 process and once
-with 2, alternating, `--repeats` times.  Needs a quiet machine: both cores.
+collapse then runs `--seconds` of Gamma = 2 (after the ramp) from the same restart, once with 1
+process and once with 2, alternating, `--repeats` times.  Needs a quiet machine: both cores (the
+preparation is not measured: `--prepare-only` makes it beforehand, on a busy machine if need be).
 """
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ def main(argv=None) -> None:
     ap.add_argument("--root", default="/tmp/bench-mpi")
     ap.add_argument("--seconds", type=float, default=0.3, help="simulated seconds per collapse run")
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--prepare-only", action="store_true", help="make (or reuse) the column, measure nothing")
     args = ap.parse_args(argv)
     spec = column_spec(0.4, seed=1, preset="quick", dt_fraction=0.2, tube_diameter=0.044, column_height=0.03,
                        plate_half_width=0.15, t_prep=0.2, phi_prep=0.195)
@@ -40,6 +42,8 @@ def main(argv=None) -> None:
     prep = column.prepare(spec, args.root)
     print(f"column: {prep['bodies']} bodies, {prep['bodies'] * prep['spheres_per_body']} spheres, "
           f"prepared in {time.perf_counter() - t0:.0f} s here ({prep['wall_seconds']:.0f} s when made)")
+    if args.prepare_only:
+        return
     walls = {1: [], 2: []}
     heights = {1: [], 2: []}
     for rep in range(args.repeats):

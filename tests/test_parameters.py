@@ -115,6 +115,9 @@ def test_bad_settings_stop_the_command_before_anything_is_written(setting, name,
     (["--gamma", "2", "--t-collapse", "-1"], "t_collapse"), (["--gamma", "20"], "gamma"), (["--gamma", ","], "gamma"),
     (["--gamma", "2", "--contact-windows", "0.5:9"], "contacts.windows"),
     (["--gamma", "2", "--templates", "/no/such/folder"], "templates"), (["--gamma", "2", "--jobs", "0"], "jobs"),
+    (["--gamma", "2", "--collapse-set", "youngs=1e8"], "youngs cannot differ"),
+    (["--gamma", "2", "--collapse-set", "f=0"], "f must be in (1, 1000] Hz"),
+    (["--gamma", "2", "--collapse-set", "tangential=sticky"], "tangential must be one of"),
 ])
 def test_bad_collapse_arguments_write_nothing(args, needle, tmp_path, capsys):
     code, err = run_main(["column", "collapse", "--lw", "0.4", *args, "--root", str(tmp_path / "runs")], capsys)

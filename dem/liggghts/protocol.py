@@ -93,10 +93,6 @@ class ColumnSpec:
         if self.spacing > 2.0 * self.section_thickness:
             raise InputError(f"spacing must be <= 2 x section_thickness = {2 * self.section_thickness:g} D "
                              f"(spheres must touch), got {self.spacing:g}")
-        extent = self.w * (1 + self.d_over_w)
-        if self.tube_diameter < 1.2 * extent:
-            raise InputError(f"tube_diameter must be >= {1.2 * extent:.4g} m (1.2 x the particle width), "
-                             f"got {self.tube_diameter:g}")
         if self.column_height < self.D:
             raise InputError(f"column_height must be >= D = {self.D:.4g} m, got {self.column_height:g}")
         if self.plate_half_width < self.tube_diameter:
@@ -108,11 +104,12 @@ class ColumnSpec:
             if self.section_width > self.section_thickness:
                 raise InputError("section_width > section_thickness (a flat rod) is implemented for the u only, "
                                  f"got shape {self.shape_spec['shape']!r}")
-            shape = self.shape  # builds it: a bad angle or polyline is a one-line InputError
-            extent = 2 * shape.bounding_radius + self.D
-            if self.tube_diameter < 1.2 * extent:
-                raise InputError(f"tube_diameter must be >= {1.2 * extent:.4g} m (1.2 x the particle's extent), "
-                                 f"got {self.tube_diameter:g}")
+        # the u's width across its arms (w + D); another family's: its bounding circle (building the shape
+        # makes a bad angle or polyline a one-line InputError)
+        extent = self.w + self.D if not self.shape_spec else 2 * self.shape.bounding_radius + self.D
+        if self.tube_diameter < 1.2 * extent:
+            raise InputError(f"tube_diameter must be >= {1.2 * extent:.4g} m (1.2 x the particle's width), "
+                             f"got {self.tube_diameter:g}")
 
     # ------------------------------------------------------------ derived
     @property

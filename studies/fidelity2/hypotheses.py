@@ -1,0 +1,159 @@
+"""Fidelity study II, item 4: each hypothesis against item 1's protocol on the same packings.
+
+Usage: python studies/fidelity2/hypotheses.py BASE.toml HYP.toml... [--root STORE] --out DIR
+
+The hypothesis specs differ from BASE (item 1's protocol.toml) only by ``[collapse_overrides]``:
+their collapses restart BASE's preparations.  Each hypothesis collapse is paired with BASE's
+collapse of the same fill at the same Gamma, whose h(t) is cut to the hypothesis's record (s of
+vibration) and refitted, so that both fits see the same window.  Everything is the phase-sampled
+series (h_phase, the experiment's).
+
+Writes into DIR:
+- hypotheses.csv: one row per pair: t50, tau, beta, floor, h/h0 at 1, 3 and 10 s, the creep per
+  cycle after 2 s (h0 per 100 cycles), f t50 and f tau (cycles), the hypothesis's and BASE's;
+- hypotheses_summary.csv: per hypothesis and Gamma, the pairs' mean t50 ratio and h(10 s) difference;
+- hypotheses_h_t.png: h/h0 against t (and against cycles for a new f), hypothesis against BASE.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from dem import io
+from dem.campaign import CampaignSpec, campaign_status
+from postprocess.collapse import collapse_fit, collapse_series
+
+SERIES = "h_phase_over_h0"
+TIMES = (1.0, 3.0, 10.0)  # s of vibration at which h/h0 is tabled
+
+
+def collapse_runs(spec: CampaignSpec, root: Path) -> dict:
+    """{(replica, gamma): run_dir} of the spec's finished collapses."""
+    return {(r["replica"], r["gamma"]): Path(r["run_dir"]) for r in campaign_status(spec, root)
+            if r["kind"] == "collapse" and r["state"] == "done"}
+
+
+def measures(h: pd.DataFrame, f: float, t_record: float) -> dict:
+    """Fit and read the phase-sampled h/h0 over [0, t_record] s of vibration (``f``: Hz)."""
+    h = h[h.t <= t_record + 1e-9]
+    fit = collapse_fit(h, "phase")
+    y = h[SERIES].to_numpy()
+    out = {"t50": fit["t50"], "tau": fit["tau"], "tau_fit": fit["tau_fit"], "beta": fit["beta"],
+           "floor": fit["floor"], "model": fit["model"], "t_record": fit["t_record"]}
+    for t in TIMES:
+        # h/h0 at t, or the level it was stopped at (< 0.25) when the run ended earlier
+        out[f"h_{t:g}s"] = float(np.interp(t, h.t, y)) if t <= h.t.max() + 1e-9 else float(y[-1])
+    late = h[(h.t >= 2.0)]
+    if len(late) >= 5:  # creep per cycle after the first slump: a line through h/h0 against cycles
+        slope = np.polyfit(late.t * f, late[SERIES], 1)[0]
+        out["creep_per_100_cycles"] = float(100 * slope)
+    else:
+        out["creep_per_100_cycles"] = float("nan")
+    out["f_t50"] = None if fit["t50"] is None else f * fit["t50"]
+    out["f_tau"] = None if fit["tau"] is None else f * fit["tau"]
+    return out
+
+
+def pairs(base: CampaignSpec, hyps: list[CampaignSpec], root: Path) -> pd.DataFrame:
+    base_runs = collapse_runs(base, root)
+    rows = []
+    for hyp in hyps:
+        for (rep, g), d in sorted(collapse_runs(hyp, root).items()):
+            if (rep, g) not in base_runs:
+                continue
+            res = io.read_json(d / "result.json")
+            b = base_runs[(rep, g)]
+            t_rec = float(collapse_series(d).t.max())
+            own = measures(collapse_series(d), res["f"], t_rec)
+            ref = measures(collapse_series(b), io.read_json(b / "result.json")["f"], t_rec)
+            row = {"hypothesis": hyp.name, "setting": ", ".join(f"{k}={v}" for k, v in res["collapse_set"].items()),
+                   "replica": rep, "gamma": g, "f": res["f"], "stopped_early": res["stopped_early"],
+                   "wall_seconds": res["wall_seconds"], "core_s_per_sim_s": res["wall_seconds"] / res["sim_seconds"],
+                   "run_dir": str(d), "base_run_dir": str(b)}
+            row.update({k: v for k, v in own.items()})
+            row.update({f"base_{k}": v for k, v in ref.items()})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summary(table: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for (name, g), grp in table.groupby(["hypothesis", "gamma"]):
+        ratio = [a / b for a, b in zip(grp.t50, grp.base_t50) if a is not None and b is not None
+                 and np.isfinite(a) and np.isfinite(b)]
+        rows.append({"hypothesis": name, "setting": grp.setting.iloc[0], "gamma": g, "fills": len(grp),
+                     "t50": ", ".join("—" if v is None or not np.isfinite(v) else f"{v:.2f}" for v in grp.t50),
+                     "base_t50": ", ".join("—" if v is None or not np.isfinite(v) else f"{v:.2f}"
+                                           for v in grp.base_t50),
+                     "t50_ratio_mean": float(np.mean(ratio)) if ratio else float("nan"),
+                     "h_10s": ", ".join(f"{v:.3f}" for v in grp["h_10s"]),
+                     "base_h_10s": ", ".join(f"{v:.3f}" for v in grp["base_h_10s"]),
+                     "h_10s_minus_base_mean": float(np.mean(grp["h_10s"] - grp["base_h_10s"])),
+                     "creep_per_100_cycles_mean": float(np.nanmean(grp.creep_per_100_cycles)),
+                     "base_creep_per_100_cycles_mean": float(np.nanmean(grp.base_creep_per_100_cycles))})
+    return pd.DataFrame(rows)
+
+
+def figure(table: pd.DataFrame, out: Path) -> None:
+    """h/h0 against t per hypothesis (columns) and Gamma (rows): the hypothesis (colour, one
+    line per fill) and BASE on the same fill (grey); both phase-sampled."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(table.hypothesis))
+    gammas = sorted(set(table.gamma))
+    fig, axes = plt.subplots(len(gammas), len(names), figsize=(3.2 * len(names), 2.8 * len(gammas)),
+                             sharey=True, squeeze=False)
+    for j, name in enumerate(names):
+        for i, g in enumerate(gammas):
+            ax = axes[i, j]
+            for _, r in table[(table.hypothesis == name) & (table.gamma == g)].iterrows():
+                h, b = collapse_series(r.run_dir), collapse_series(r.base_run_dir)
+                b = b[b.t <= h.t.max() + 1e-9]
+                ax.plot(b.t, b[SERIES], "-", color="0.65", lw=1.0,
+                        label="protocol (f = 30 Hz, history, μ 0.5)" if r.replica == 0 else None)
+                ax.plot(h.t, h[SERIES], "-", color=f"C{int(r.replica)}", lw=1.1,
+                        label=f"fill {int(r.replica) + 1}: {r.setting}")
+            ax.axhline(0.5, color="0.6", lw=0.6, ls="--")
+            ax.set_ylim(0, 1.1)
+            ax.set_title(f"{name}, Γ = {g:g}", fontsize=8)
+            if i == len(gammas) - 1:
+                ax.set_xlabel("t from the vibration start / s")
+            ax.legend(frameon=False, fontsize=5.5)
+        axes[0, 0].set_ylabel("h/h0 (phase-sampled)")
+        axes[-1, 0].set_ylabel("h/h0 (phase-sampled)")
+    fig.tight_layout()
+    io.write_with(out / "hypotheses_h_t.png", lambda p: fig.savefig(p, dpi=130))
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("base")
+    ap.add_argument("hypotheses", nargs="+")
+    ap.add_argument("--root", default=None)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    base = CampaignSpec.from_toml(args.base)
+    hyps = [CampaignSpec.from_toml(p) for p in args.hypotheses]
+    root = base.root(args.root)
+    out = io.ensure_writable_dir(args.out, option="--out")
+    table = pairs(base, hyps, root)
+    if table.empty:
+        print(json.dumps({"pairs": 0}))
+        return 0
+    io.write_csv(out / "hypotheses.csv", table.drop(columns=["run_dir", "base_run_dir"]))
+    io.write_csv(out / "hypotheses_summary.csv", summary(table))
+    figure(table, out)
+    print(json.dumps({"pairs": len(table), "out": str(out)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
