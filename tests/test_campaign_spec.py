@@ -8,7 +8,7 @@ import pytest
 from dem.campaign import CampaignSpec
 from dem.errors import InputError
 
-from test_campaign import TINY
+from campaign_specs import TINY
 
 
 def write_spec(tmp_path, name="tiny", extra=""):

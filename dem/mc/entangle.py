@@ -11,6 +11,26 @@ from numba import njit
 from .kernels import _min_image, _segment_crosses_polygon, _segment_crosses_rectangle
 
 
+@njit(inline="always")
+def _plane_normal(e1, e2, nrm):
+    """nrm = e1 x e2 (in place)."""
+    nrm[0] = e1[1] * e2[2] - e1[2] * e2[1]
+    nrm[1] = e1[2] * e2[0] - e1[0] * e2[2]
+    nrm[2] = e1[0] * e2[1] - e1[1] * e2[0]
+
+
+@njit(inline="always")
+def _push_pair(out, m, i, j):
+    """Append (i, j) at row m of ``out``, doubling it when full; returns the array."""
+    if m == out.shape[0]:
+        grown = np.empty((2 * out.shape[0], 2), np.int64)
+        grown[:m] = out[:m]
+        out = grown
+    out[m, 0] = i
+    out[m, 1] = j
+    return out
+
+
 @njit(cache=True)
 def _entangled_pairs(seg, planes, centres, reach, Lx, Ly):
     """Ordered pairs (i, j), i != j, where a centre-line segment of j crosses
@@ -23,8 +43,7 @@ def _entangled_pairs(seg, planes, centres, reach, Lx, Ly):
     """
     n = seg.shape[0]
     ns = seg.shape[1]
-    cap = 8 * n + 8
-    out = np.empty((cap, 2), np.int64)
+    out = np.empty((8 * n + 8, 2), np.int64)
     m = 0
     reach2 = reach * reach
     nrm = np.empty(3)
@@ -32,9 +51,7 @@ def _entangled_pairs(seg, planes, centres, reach, Lx, Ly):
         o = planes[i, 0]
         e1 = planes[i, 1]
         e2 = planes[i, 2]
-        nrm[0] = e1[1] * e2[2] - e1[2] * e2[1]
-        nrm[1] = e1[2] * e2[0] - e1[0] * e2[2]
-        nrm[2] = e1[0] * e2[1] - e1[1] * e2[0]
+        _plane_normal(e1, e2, nrm)
         for j in range(n):
             if j == i:
                 continue
@@ -53,13 +70,7 @@ def _entangled_pairs(seg, planes, centres, reach, Lx, Ly):
                     seg[j, t, 1, 0] + ox, seg[j, t, 1, 1] + oy, seg[j, t, 1, 2],
                     o, e1, e2, nrm,
                 ):
-                    if m == cap:
-                        cap *= 2
-                        grown = np.empty((cap, 2), np.int64)
-                        grown[:m] = out[:m]
-                        out = grown
-                    out[m, 0] = i
-                    out[m, 1] = j
+                    out = _push_pair(out, m, i, j)
                     m += 1
                     break
     return out[:m].copy()
@@ -77,8 +88,7 @@ def _entangled_pairs_polygon(seg, planes, poly, centres, reach, Lx, Ly):
     """
     n = seg.shape[0]
     ns = seg.shape[1]
-    cap = 8 * n + 8
-    out = np.empty((cap, 2), np.int64)
+    out = np.empty((8 * n + 8, 2), np.int64)
     m = 0
     reach2 = reach * reach
     nrm = np.empty(3)
@@ -88,9 +98,7 @@ def _entangled_pairs_polygon(seg, planes, poly, centres, reach, Lx, Ly):
         o = planes[i, 0]
         e1 = planes[i, 1]
         e2 = planes[i, 2]
-        nrm[0] = e1[1] * e2[2] - e1[2] * e2[1]
-        nrm[1] = e1[2] * e2[0] - e1[0] * e2[2]
-        nrm[2] = e1[0] * e2[1] - e1[1] * e2[0]
+        _plane_normal(e1, e2, nrm)
         for j in range(n):
             if j == i:
                 continue
@@ -121,12 +129,6 @@ def _entangled_pairs_polygon(seg, planes, poly, centres, reach, Lx, Ly):
                 if found:
                     break
             if found:
-                if m == cap:
-                    cap *= 2
-                    grown = np.empty((cap, 2), np.int64)
-                    grown[:m] = out[:m]
-                    out = grown
-                out[m, 0] = i
-                out[m, 1] = j
+                out = _push_pair(out, m, i, j)
                 m += 1
     return out[:m].copy()
