@@ -9,10 +9,11 @@ vibration) and refitted, so that both fits see the same window.  Everything is t
 series (h_phase, the experiment's).
 
 Writes into DIR:
-- hypotheses.csv: one row per pair: t50, tau, beta, floor, h/h0 at 1, 3 and 10 s, the creep per
+- hypotheses.csv: one row per pair: t50 (fitted curve; t50_data: the data's first crossing), tau, beta, floor, h/h0 at 1, 3 and 10 s, the creep per
   cycle after 2 s (h0 per 100 cycles), f t50 and f tau (cycles), the hypothesis's and BASE's;
 - hypotheses_summary.csv: per hypothesis and Gamma, the pairs' mean t50 ratio and h(10 s) difference;
-- hypotheses_h_t.png: h/h0 against t (and against cycles for a new f), hypothesis against BASE.
+- hypotheses_h_t.png: h/h0 against t, hypothesis against BASE; hypotheses_cycles.png: the
+  frequencies against cycles f t and against t.
 """
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def measures(h: pd.DataFrame, f: float, t_record: float) -> dict:
     h = h[h.t <= t_record + 1e-9]
     fit = collapse_fit(h, "phase")
     y = h[SERIES].to_numpy()
-    out = {"t50": fit["t50"], "tau": fit["tau"], "tau_fit": fit["tau_fit"], "beta": fit["beta"],
+    out = {"t50": fit["t50"], "t50_data": fit["t50_data"], "tau": fit["tau"], "tau_fit": fit["tau_fit"], "beta": fit["beta"],
            "floor": fit["floor"], "model": fit["model"], "t_record": fit["t_record"]}
     for t in TIMES:
         # h/h0 at t, or the level it was stopped at (< 0.25) when the run ended earlier
@@ -81,16 +82,21 @@ def pairs(base: CampaignSpec, hyps: list[CampaignSpec], root: Path) -> pd.DataFr
     return pd.DataFrame(rows)
 
 
+def _fmt(v) -> str:
+    return "—" if v is None or not np.isfinite(v) else f"{v:.2f}"
+
+
 def summary(table: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (name, g), grp in table.groupby(["hypothesis", "gamma"]):
         ratio = [a / b for a, b in zip(grp.t50, grp.base_t50) if a is not None and b is not None
                  and np.isfinite(a) and np.isfinite(b)]
         rows.append({"hypothesis": name, "setting": grp.setting.iloc[0], "gamma": g, "fills": len(grp),
-                     "t50": ", ".join("—" if v is None or not np.isfinite(v) else f"{v:.2f}" for v in grp.t50),
-                     "base_t50": ", ".join("—" if v is None or not np.isfinite(v) else f"{v:.2f}"
-                                           for v in grp.base_t50),
+                     "t50": ", ".join(_fmt(v) for v in grp.t50),
+                     "base_t50": ", ".join(_fmt(v) for v in grp.base_t50),
                      "t50_ratio_mean": float(np.mean(ratio)) if ratio else float("nan"),
+                     "t50_data": ", ".join(_fmt(v) for v in grp.t50_data),
+                     "base_t50_data": ", ".join(_fmt(v) for v in grp.base_t50_data),
                      "h_10s": ", ".join(f"{v:.3f}" for v in grp["h_10s"]),
                      "base_h_10s": ", ".join(f"{v:.3f}" for v in grp["base_h_10s"]),
                      "h_10s_minus_base_mean": float(np.mean(grp["h_10s"] - grp["base_h_10s"])),
@@ -113,11 +119,11 @@ def figure(table: pd.DataFrame, out: Path) -> None:
     for j, name in enumerate(names):
         for i, g in enumerate(gammas):
             ax = axes[i, j]
-            for _, r in table[(table.hypothesis == name) & (table.gamma == g)].iterrows():
+            for k, (_, r) in enumerate(table[(table.hypothesis == name) & (table.gamma == g)].iterrows()):
                 h, b = collapse_series(r.run_dir), collapse_series(r.base_run_dir)
                 b = b[b.t <= h.t.max() + 1e-9]
                 ax.plot(b.t, b[SERIES], "-", color="0.65", lw=1.0,
-                        label="protocol (f = 30 Hz, history, μ 0.5)" if r.replica == 0 else None)
+                        label="protocol, same fill (f = 30 Hz, history, μ 0.5)" if k == 0 else None)
                 ax.plot(h.t, h[SERIES], "-", color=f"C{int(r.replica)}", lw=1.1,
                         label=f"fill {int(r.replica) + 1}: {r.setting}")
             ax.axhline(0.5, color="0.6", lw=0.6, ls="--")
@@ -130,6 +136,51 @@ def figure(table: pd.DataFrame, out: Path) -> None:
         axes[-1, 0].set_ylabel("h/h0 (phase-sampled)")
     fig.tight_layout()
     io.write_with(out / "hypotheses_h_t.png", lambda p: fig.savefig(p, dpi=130))
+    plt.close(fig)
+
+
+def cycles_figure(table: pd.DataFrame, out: Path) -> None:
+    """The frequency hypotheses: h/h0 against the number of cycles f t and against t, per Gamma,
+    at every frequency (BASE's 30 Hz in grey).  Under the paper's law (f tau constant at fixed
+    Gamma) the curves fall on one another against cycles; a creep set by time alone (the column
+    slumping at the rate it can rearrange under its own weight) makes them meet against t."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    freq = table[table.f != 30.0]
+    if freq.empty:
+        return
+    gammas = sorted(set(freq.gamma))
+    fig, axes = plt.subplots(2, len(gammas), figsize=(3.6 * len(gammas), 5.4), sharey=True, squeeze=False)
+    colours = {f: f"C{k + 2}" for k, f in enumerate(sorted(set(freq.f)))}
+    for j, g in enumerate(gammas):
+        drawn = set()
+        for _, r in freq[freq.gamma == g].iterrows():
+            h, b = collapse_series(r.run_dir), collapse_series(r.base_run_dir)
+            b = b[b.t <= h.t.max() + 1e-9]
+            for i, scale in ((0, None), (1, 1.0)):
+                ax = axes[i, j]
+                xb = b.t * (30.0 if scale is None else 1.0)
+                xh = h.t * (r.f if scale is None else 1.0)
+                if (i, r.replica) not in drawn:
+                    ax.plot(xb, b[SERIES], "-", color="0.65", lw=1.0,
+                            label="30 Hz (protocol)" if not any(d[0] == i for d in drawn) else None)
+                    drawn.add((i, r.replica))
+                ax.plot(xh, h[SERIES], "-", color=colours[r.f], lw=1.1,
+                        label=f"{r.f:g} Hz" if (i, r.f) not in drawn else None)
+                drawn.add((i, r.f))
+        for i, label in ((0, "cycles f t"), (1, "t from the vibration start / s")):
+            ax = axes[i, j]
+            ax.set_xscale("log")
+            ax.axhline(0.5, color="0.6", lw=0.6, ls="--")
+            ax.set_xlabel(label)
+            ax.set_title(f"Γ = {g:g} (both fills)", fontsize=8)
+            ax.legend(frameon=False, fontsize=6)
+    for i in range(2):
+        axes[i, 0].set_ylabel("h/h0 (phase-sampled)")
+    fig.tight_layout()
+    io.write_with(out / "hypotheses_cycles.png", lambda p: fig.savefig(p, dpi=130))
     plt.close(fig)
 
 
@@ -151,6 +202,7 @@ def main(argv=None) -> int:
     io.write_csv(out / "hypotheses.csv", table.drop(columns=["run_dir", "base_run_dir"]))
     io.write_csv(out / "hypotheses_summary.csv", summary(table))
     figure(table, out)
+    cycles_figure(table, out)
     print(json.dumps({"pairs": len(table), "out": str(out)}))
     return 0
 
