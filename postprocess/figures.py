@@ -353,7 +353,7 @@ def study_figures(out: Path, tidy, study, which: str = "phase") -> list[Path]:
             label=r"slope 10: the paper's $\Delta$ (placed at the data's mean)")
     ax.set_xlabel(r"1/$\Gamma$")
     ax.set_ylabel(r"ln(f $t_{50}$)")
-    ax.set_title(f"t50 of h(t) {SERIES_LABEL[which]}; open triangles: still above half height at the end "
+    ax.set_title(f"t50 of h(t) {SERIES_LABEL[which]};\nopen triangles: still above half height at the end "
                  "(lower bounds)", fontsize=7)
     ax.legend(frameon=False, fontsize=6)
     fig.tight_layout()
