@@ -5,7 +5,8 @@ Usage: python studies/fidelity2/contacts.py RUN_DIR... --out DIR
 Each RUN_DIR is a collapse run made with a contact record (`dem column collapse
 --contact-windows ... --contact-every N`, or `--tube-removal kept` for the continued in-tube
 preparation).  Per run and window: the share of sphere contacts and of body-body contacts at
-the Coulomb limit, the handover rate, the impact overlaps delta/r; into DIR/contacts.csv, with
+the Coulomb limit, the handover rate, the impact overlaps delta/r; into DIR/contacts.csv (with
+--series also h/h0 and <N> at every frame, DIR/contacts_series.csv), with
 figures contacts_overlap.png (the distribution of the impact overlaps) and contacts_windows.png
 (the shares and rates against the window's time).
 """
@@ -24,8 +25,10 @@ from postprocess.contacts import ContactStatistics, contact_files, read_contact_
 
 
 def run_label(run_dir: Path, params: dict) -> str:
+    """E.g. "Γ = 2, in tube (continued preparation), after 0.3 s of shaking"."""
     kind = "in tube (continued preparation)" if params["tube_removal"] == "kept" else "free-standing"
-    return f"Γ = {params['gamma']:g}, {kind}"
+    t_prep = io.read_json(run_dir.parent / "params.json")["spec"]["t_prep"]
+    return f"Γ = {params['gamma']:g}, {kind}, after {t_prep:g} s of shaking"
 
 
 def analyse_run(run_dir: Path):
@@ -90,10 +93,41 @@ def figures(table: pd.DataFrame, overlaps, out: Path) -> None:
     plt.close(fig)
 
 
+def frame_series(run_dir: Path) -> pd.DataFrame:
+    """h/h0 (phase-sampled) and <N> (pose fit, then the Monte Carlo kernel) at each frame of a
+    run, against t from the start of its vibration: for a kept tube, the preparation going on."""
+    from analyse import frame_times, mean_entanglement, template
+
+    from dem.campaign.tasks import make_spec
+    from dem.store import RunDir
+    from postprocess.collapse import collapse_series
+
+    tm = io.read_json(run_dir / "timing.json")
+    prep = RunDir(run_dir.parent).result()
+    cs = make_spec(json.dumps(_spec_record(run_dir.parent)))
+    h = collapse_series(run_dir)
+    tmpl = template(run_dir)
+    rows = []
+    for t, vtu in frame_times(run_dir, "frames/f_*.vtu", tm["t0_step"], tm["dt"]):
+        rows.append({"run": run_dir.name, "label": run_label(run_dir, io.read_json(run_dir / "params.json")),
+                     "t": t, "h_phase_over_h0": float(np.interp(t, h.t, h.h_phase_over_h0)),
+                     "N_mean": mean_entanglement(vtu, cs.shape, tmpl), "N_prepared": prep.get("N_mean_dem")})
+    return pd.DataFrame(rows)
+
+
+def _spec_record(prep_dir: Path) -> dict:
+    """The preparation's spec in the form dem.campaign.tasks.make_spec reads."""
+    spec = dict(io.read_json(prep_dir / "params.json")["spec"])
+    lw, seed, preset, shape = spec.pop("lw"), int(spec.pop("seed")), spec.pop("preset"), spec.pop("shape_spec", {})
+    return {"lw": lw, "seed": seed, "preset": preset, "shape": shape, "params": spec}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dirs", nargs="+")
     ap.add_argument("--out", required=True)
+    ap.add_argument("--series", action="store_true",
+                    help="also h/h0 and <N> at every frame of each run (contacts_series.csv)")
     args = ap.parse_args(argv)
     out = io.ensure_writable_dir(args.out, option="--out")
     rows, overlaps = [], []
@@ -104,6 +138,8 @@ def main(argv=None) -> int:
     table = pd.DataFrame(rows)
     io.write_csv(out / "contacts.csv", table)
     figures(table, overlaps, out)
+    if args.series:
+        io.write_csv(out / "contacts_series.csv", pd.concat([frame_series(Path(d)) for d in args.run_dirs]))
     print(json.dumps({"windows": len(table), "out": str(out)}))
     return 0
 
