@@ -106,8 +106,8 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def figure(table: pd.DataFrame, out: Path) -> None:
-    """h/h0 against t per hypothesis (columns) and Gamma (rows): the hypothesis (colour, one
-    line per fill) and BASE on the same fill (grey); both phase-sampled."""
+    """h/h0 against t per hypothesis (columns) and Gamma (rows): the hypothesis (solid, one
+    colour per fill) and BASE on the same fill (dashed, the same colour); both phase-sampled."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -119,11 +119,11 @@ def figure(table: pd.DataFrame, out: Path) -> None:
     for j, name in enumerate(names):
         for i, g in enumerate(gammas):
             ax = axes[i, j]
-            for k, (_, r) in enumerate(table[(table.hypothesis == name) & (table.gamma == g)].iterrows()):
+            for _, r in table[(table.hypothesis == name) & (table.gamma == g)].iterrows():
                 h, b = collapse_series(r.run_dir), collapse_series(r.base_run_dir)
                 b = b[b.t <= h.t.max() + 1e-9]
-                ax.plot(b.t, b[SERIES], "-", color="0.65", lw=1.0,
-                        label="protocol, same fill (f = 30 Hz, history, μ 0.5)" if k == 0 else None)
+                ax.plot(b.t, b[SERIES], "--", color=f"C{int(r.replica)}", lw=0.9, alpha=0.6,
+                        label=f"fill {int(r.replica) + 1}: protocol (30 Hz, history, μ 0.5)")
                 ax.plot(h.t, h[SERIES], "-", color=f"C{int(r.replica)}", lw=1.1,
                         label=f"fill {int(r.replica) + 1}: {r.setting}")
             ax.axhline(0.5, color="0.6", lw=0.6, ls="--")
