@@ -12,6 +12,7 @@ Writes into DIR:
 - hypotheses.csv: one row per pair: t50 (fitted curve; t50_data: the data's first crossing), tau, beta, floor, h/h0 at 1, 3 and 10 s, the creep per
   cycle after 2 s (h0 per 100 cycles), f t50 and f tau (cycles), the hypothesis's and BASE's;
 - hypotheses_summary.csv: per hypothesis and Gamma, the pairs' mean t50 ratio and h(10 s) difference;
+- hypotheses_delta.csv: per hypothesis and fill, Delta' from t50 at the lowest and highest Gamma;
 - hypotheses_h_t.png: h/h0 against t, hypothesis against BASE; hypotheses_cycles.png: the
   frequencies against cycles f t and against t.
 """
@@ -102,6 +103,26 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
                      "h_10s_minus_base_mean": float(np.mean(grp["h_10s"] - grp["base_h_10s"])),
                      "creep_per_100_cycles_mean": float(np.nanmean(grp.creep_per_100_cycles)),
                      "base_creep_per_100_cycles_mean": float(np.nanmean(grp.base_creep_per_100_cycles))})
+    return pd.DataFrame(rows)
+
+
+def two_point_delta(table: pd.DataFrame) -> pd.DataFrame:
+    """Per hypothesis and fill, the slope of ln(f t50) against 1/Gamma between the lowest and the
+    highest Gamma (Delta' from two points, fitted t50), the hypothesis's and BASE's on the same window."""
+    rows = []
+    for (name, rep), grp in table.groupby(["hypothesis", "replica"]):
+        grp = grp.sort_values("gamma")
+        if len(grp) < 2:
+            continue
+        lo, hi = grp.iloc[0], grp.iloc[-1]
+        span = 1 / lo.gamma - 1 / hi.gamma
+        row = {"hypothesis": name, "replica": rep, "gamma_low": lo.gamma, "gamma_high": hi.gamma}
+        for prefix in ("", "base_"):
+            a, b = lo[f"{prefix}t50"], hi[f"{prefix}t50"]
+            ok = all(v is not None and np.isfinite(v) for v in (a, b))
+            # f t50 at both ends: a frequency of its own scales both, so f cancels from the slope
+            row[f"{prefix}delta_two_point"] = float(np.log(a / b) / span) if ok else float("nan")
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -201,6 +222,7 @@ def main(argv=None) -> int:
         return 0
     io.write_csv(out / "hypotheses.csv", table.drop(columns=["run_dir", "base_run_dir"]))
     io.write_csv(out / "hypotheses_summary.csv", summary(table))
+    io.write_csv(out / "hypotheses_delta.csv", two_point_delta(table))
     figure(table, out)
     cycles_figure(table, out)
     print(json.dumps({"pairs": len(table), "out": str(out)}))
