@@ -151,12 +151,20 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_results(tmp_path):
     campaign cannot end before the signal, and the test waits for explicit markers, not for time."""
     spec_path = write_spec(tmp_path, "ctrlc")
     root = tmp_path / "runs"
+    # the driver reacts to SIGINT as at a terminal even when the tests run as a background job (a shell starts
+    # those with SIGINT ignored, and Python then keeps it ignored)
     proc = subprocess.Popen(campaign_cmd(spec_path, root), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=fake_env(tmp_path, FAKE_LIGGGHTS_HOLD="collapse-g3.000"))
+                            env=fake_env(tmp_path, FAKE_LIGGGHTS_HOLD="collapse-g3.000"),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     # markers: a finished preparation, and a run held inside the binary
     assert wait_for(lambda: any(root.glob("prep-*/result.json")) and any(root.glob("prep-*/collapse-*/fake_holding")))
     proc.send_signal(signal.SIGINT)  # what Ctrl-C sends to the driver
-    _, err = proc.communicate(timeout=120)
+    try:
+        _, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise
     assert proc.returncode == 130, err[-2000:]
     assert "interrupted" in err and "Traceback" not in err
     assert wait_for(lambda: not liggghts_in(root), timeout=30), "LIGGGHTS outlived Ctrl-C"
