@@ -152,7 +152,8 @@ def figure(table: pd.DataFrame, out: Path) -> None:
             ax.set_title(f"{name}, Γ = {g:g}", fontsize=8)
             if i == len(gammas) - 1:
                 ax.set_xlabel("t from the vibration start / s")
-            ax.legend(frameon=False, fontsize=5.5)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(frameon=False, fontsize=5.5)
         axes[0, 0].set_ylabel("h/h0 (phase-sampled)")
         axes[-1, 0].set_ylabel("h/h0 (phase-sampled)")
     fig.tight_layout()
