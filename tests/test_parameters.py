@@ -201,3 +201,21 @@ def test_collapse_overrides_are_flat_sorted_and_applied_to_a_copy():
     assert (spec.f, spec.material.friction) == (30.0, 0.5)
     assert own.steps_per_period == 2 * spec.steps_per_period
     assert with_collapse_overrides(spec, {}) is spec
+
+
+@pytest.mark.parametrize("make", [
+    lambda: column_spec(0.4),
+    lambda: column_spec(0.4, seed=2, preset="paper"),
+    lambda: column_spec(0.15, seed=3, friction=0.3, rolling_friction=0.1, spacing=0.5, phi_prep=0.2, tangential="no_history"),
+    lambda: column_spec(0.4, shape={"shape": "bent", "angle": 60}, tube_diameter=0.03),
+])
+def test_a_spec_is_rebuilt_from_its_record(make):
+    """spec_of_record inverts ColumnSpec.normalised (what a preparation's params.json holds),
+    parameters left out of the record at their defaults included."""
+    import json
+
+    from dem.liggghts.protocol import spec_of_record
+
+    spec = make()
+    record = json.loads(json.dumps(spec.normalised()))
+    assert spec_of_record(record) == spec

@@ -29,7 +29,8 @@ from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
 from .poses import column_entanglement, fit_poses
 from .progress import RunProgress, StepPlan
-from .protocol import G, GAMMA_RANGE, LIFT_SPEED, ColumnSpec, collapse_overrides, with_collapse_overrides
+from .protocol import (G, GAMMA_RANGE, LIFT_SPEED, ColumnSpec, collapse_overrides, spec_of_record,
+                       with_collapse_overrides)
 from .runner import LiggghtsOutputError, binary_version, execute, resolve_binary
 
 PREP_DECK = "prepare.in"
@@ -415,8 +416,7 @@ class Collapse(Stage):
 
     def prep_tangential(self) -> str:
         """The preparation's tangential model (its params.json)."""
-        spec = (RunDir(self.prep_dir).params() or {}).get("spec", {})
-        return spec.get("material", {}).get("tangential", "history")
+        return spec_of_record(RunDir(self.prep_dir).params()["spec"]).material.tangential
 
     def write_input(self, run: RunDir) -> None:
         spec, prep, run_dir, prep_dir = self.spec, self.prep, run.path, self.prep_dir

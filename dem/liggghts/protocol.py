@@ -459,3 +459,11 @@ def column_spec(lw: float, seed: int = 1, preset: str = "quick", shape: dict | N
                       **{**base, **over}, material=Material(**material), shape_spec=normal_shape(shape))
     spec.validate()
     return spec
+
+
+def spec_of_record(record: dict) -> ColumnSpec:
+    """The ColumnSpec whose :meth:`ColumnSpec.normalised` is ``record`` (a preparation's
+    ``params.json`` "spec"); parameters left out of it take their defaults, as when it was made."""
+    d = dict(record)
+    lw, seed, preset, shape = d.pop("lw"), d.pop("seed"), d.pop("preset"), d.pop("shape_spec", {})
+    return column_spec(lw, seed, preset, shape=shape, **d)

@@ -21,23 +21,29 @@ import numpy as np
 import pandas as pd
 
 from dem import io
+from dem.liggghts.protocol import spec_of_record
 from postprocess.contacts import ContactStatistics, contact_files, read_contact_dump
 
 
-def run_label(run_dir: Path, params: dict) -> str:
-    """E.g. "Γ = 2, in tube (continued preparation), after 0.3 s of shaking"."""
+def prepared_spec(run_dir: Path):
+    """The ColumnSpec of a collapse run's preparation (its params.json)."""
+    return spec_of_record(io.read_json(run_dir.parent / "params.json")["spec"])
+
+
+def run_label(params: dict, prep) -> str:
+    """E.g. "Γ = 2, in tube (continued preparation), after 0.3 s of shaking" (``prep``: the
+    preparation's ColumnSpec)."""
     kind = "in tube (continued preparation)" if params["tube_removal"] == "kept" else "free-standing"
-    t_prep = io.read_json(run_dir.parent / "params.json")["spec"]["t_prep"]
-    return f"Γ = {params['gamma']:g}, {kind}, after {t_prep:g} s of shaking"
+    return f"Γ = {params['gamma']:g}, {kind}, after {prep.t_prep:g} s of shaking"
 
 
 def analyse_run(run_dir: Path):
     params = io.read_json(run_dir / "params.json")
-    prep_params = io.read_json(run_dir.parent / "params.json")["spec"]
+    prep = prepared_spec(run_dir)
+    label = run_label(params, prep)
     tm = io.read_json(run_dir / "timing.json")
-    mat = prep_params["material"]
-    D = prep_params["w"] * prep_params["d_over_w"]
-    radius = prep_params.get("section_thickness", 1.0) * D / 2
+    mat = prep.material
+    radius = prep.section_thickness * prep.D / 2
     every = int(params["contacts"]["every"])
     files = contact_files(run_dir)
     steps = np.array([int(p.stem.split("_")[-1]) for p in files])
@@ -47,12 +53,12 @@ def analyse_run(run_dir: Path):
         sel = [f for f, tt in zip(files, t) if start - 1e-9 <= tt <= start + length + 1e-9]
         if not sel:
             continue
-        cs = ContactStatistics(mat["friction"], radius, mat["youngs"], mat["poisson"], every, tm["dt"]).compute(
+        cs = ContactStatistics(mat.friction, radius, mat.youngs, mat.poisson, every, tm["dt"]).compute(
             read_contact_dump(f) for f in sel)
-        rows.append({"run": run_dir.name, "label": run_label(run_dir, params), "gamma": params["gamma"],
+        rows.append({"run": run_dir.name, "label": label, "gamma": params["gamma"],
                      "tube": params["tube_removal"], "window_start": start, "window_length": length,
-                     "friction": mat["friction"], "youngs": mat["youngs"], **cs.summary()})
-        overlaps.append((run_label(run_dir, params), start, cs.impact_overlap))
+                     "friction": mat.friction, "youngs": mat.youngs, **cs.summary()})
+        overlaps.append((label, start, cs.impact_overlap))
     return rows, overlaps
 
 
@@ -98,28 +104,20 @@ def frame_series(run_dir: Path) -> pd.DataFrame:
     run, against t from the start of its vibration: for a kept tube, the preparation going on."""
     from analyse import frame_times, mean_entanglement, template
 
-    from dem.campaign.tasks import make_spec
     from dem.store import RunDir
     from postprocess.collapse import collapse_series
 
     tm = io.read_json(run_dir / "timing.json")
-    prep = RunDir(run_dir.parent).result()
-    cs = make_spec(json.dumps(_spec_record(run_dir.parent)))
+    prep = prepared_spec(run_dir)
+    label = run_label(io.read_json(run_dir / "params.json"), prep)
+    N_prepared = RunDir(run_dir.parent).result().get("N_mean_dem")
     h = collapse_series(run_dir)
-    tmpl = template(run_dir)
-    rows = []
-    for t, vtu in frame_times(run_dir, "frames/f_*.vtu", tm["t0_step"], tm["dt"]):
-        rows.append({"run": run_dir.name, "label": run_label(run_dir, io.read_json(run_dir / "params.json")),
-                     "t": t, "h_phase_over_h0": float(np.interp(t, h.t, h.h_phase_over_h0)),
-                     "N_mean": mean_entanglement(vtu, cs.shape, tmpl), "N_prepared": prep.get("N_mean_dem")})
+    shape, tmpl = prep.shape, template(run_dir)
+    rows = [{"run": run_dir.name, "label": label, "t": t,
+             "h_phase_over_h0": float(np.interp(t, h.t, h.h_phase_over_h0)),
+             "N_mean": mean_entanglement(vtu, shape, tmpl), "N_prepared": N_prepared}
+            for t, vtu in frame_times(run_dir, "frames/f_*.vtu", tm["t0_step"], tm["dt"])]
     return pd.DataFrame(rows)
-
-
-def _spec_record(prep_dir: Path) -> dict:
-    """The preparation's spec in the form dem.campaign.tasks.make_spec reads."""
-    spec = dict(io.read_json(prep_dir / "params.json")["spec"])
-    lw, seed, preset, shape = spec.pop("lw"), int(spec.pop("seed")), spec.pop("preset"), spec.pop("shape_spec", {})
-    return {"lw": lw, "seed": seed, "preset": preset, "shape": shape, "params": spec}
 
 
 def main(argv=None) -> int:

@@ -70,14 +70,15 @@ def pairs(base: CampaignSpec, hyps: list[CampaignSpec], root: Path) -> pd.DataFr
                 continue
             res = io.read_json(d / "result.json")
             b = base_runs[(rep, g)]
-            t_rec = float(collapse_series(d).t.max())
-            own = measures(collapse_series(d), res["f"], t_rec)
+            h = collapse_series(d)
+            t_rec = float(h.t.max())
+            own = measures(h, res["f"], t_rec)
             ref = measures(collapse_series(b), io.read_json(b / "result.json")["f"], t_rec)
             row = {"hypothesis": hyp.name, "setting": ", ".join(f"{k}={v}" for k, v in res["collapse_set"].items()),
                    "replica": rep, "gamma": g, "f": res["f"], "stopped_early": res["stopped_early"],
                    "wall_seconds": res["wall_seconds"], "core_s_per_sim_s": res["wall_seconds"] / res["sim_seconds"],
                    "run_dir": str(d), "base_run_dir": str(b)}
-            row.update({k: v for k, v in own.items()})
+            row.update(own)
             row.update({f"base_{k}": v for k, v in ref.items()})
             rows.append(row)
     return pd.DataFrame(rows)
