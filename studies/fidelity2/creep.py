@@ -1,0 +1,162 @@
+"""Fidelity study II, item 4 (ratcheting): the creep per cycle against Gamma and f, at matched heights.
+
+Usage: python studies/fidelity2/creep.py SPEC.toml... [--root STORE] --out DIR
+
+A thermally activated slump (the paper's law, tau = f^-1 exp(Delta/Gamma)) creeps per cycle at a rate
+that falls as exp(-Delta/Gamma) and, at fixed Gamma, does not depend on f.  A ratchet of the tangential
+springs (McNamara, Garcia-Rojo & Herrmann, PRE 77, 031304, 2008) advances by a similar step every
+cycle: its rate per cycle depends on Gamma only weakly.  To compare columns at the same structure, the
+rate is read between matched heights: for each band (h_hi, h_lo) of h/h0, the number of cycles between
+the first passages of the phase-sampled h(t) (h_phase, its running minimum) below h_hi and below h_lo,
+rate = (h_hi - h_lo) / cycles, in h0 per 100 cycles.  A band the record does not reach is left out
+(the rate is then below (h_hi - h_lo) over the cycles the record has, reported as an upper bound).
+
+Writes into DIR:
+- creep.csv: one row per run and band (campaign, fill, Gamma, f, setting, cycles, rate, censored);
+- creep_fits.csv: per campaign, frequency and band, the slope of ln(rate) against 1/Gamma with its 95 %
+  interval (Delta_rate: Delta' measured from the creep rate; 0 for a pure ratchet);
+- creep.png: rate per 100 cycles against 1/Gamma (log), one panel per band.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from dem import io
+from dem.campaign import CampaignSpec, campaign_status
+from postprocess.collapse import collapse_series
+
+SERIES = "h_phase_over_h0"
+BANDS = ((0.95, 0.85), (0.85, 0.75), (0.75, 0.65))  # h/h0
+
+
+def first_passage(t: np.ndarray, h: np.ndarray, level: float) -> float | None:
+    """The first time (s) at which the running minimum of ``h`` is below ``level``, linearly
+    interpolated between samples; None if it never is."""
+    low = np.minimum.accumulate(h)
+    below = np.flatnonzero(low < level)
+    if below.size == 0:
+        return None
+    k = below[0]
+    if k == 0:
+        return float(t[0])
+    h0, h1 = low[k - 1], low[k]
+    return float(t[k - 1] + (t[k] - t[k - 1]) * (h0 - level) / (h0 - h1))
+
+
+def band_rates(t: np.ndarray, h: np.ndarray, f: float) -> list[dict]:
+    """Per band of :data:`BANDS`: cycles between the passages and the rate (h0 per 100 cycles).
+    A band entered but not left by the end of the record gives an upper bound (censored)."""
+    rows = []
+    for hi, lo in BANDS:
+        t_hi, t_lo = first_passage(t, h, hi), first_passage(t, h, lo)
+        if t_hi is None:
+            continue
+        censored = t_lo is None
+        cycles = f * ((float(t[-1]) if censored else t_lo) - t_hi)
+        if cycles <= 0:
+            continue
+        rows.append({"band": f"{hi:.2f}-{lo:.2f}", "h_hi": hi, "h_lo": lo, "cycles": cycles,
+                     "rate_per_100_cycles": 100 * (hi - lo) / cycles, "censored": censored})
+    return rows
+
+
+def runs_table(specs: list[CampaignSpec], root_arg) -> pd.DataFrame:
+    rows, seen = [], set()
+    for spec in specs:
+        root = spec.root(root_arg)
+        for r in campaign_status(spec, root):
+            if r["kind"] != "collapse" or r["state"] != "done" or r["run_dir"] in seen:
+                continue
+            seen.add(r["run_dir"])
+            res = io.read_json(Path(r["run_dir"]) / "result.json")
+            h = collapse_series(r["run_dir"])
+            setting = ", ".join(f"{k}={v}" for k, v in (res.get("collapse_set") or {}).items()) or "protocol"
+            for b in band_rates(h.t.to_numpy(), h[SERIES].to_numpy(), res["f"]):
+                rows.append({"campaign": spec.name, "setting": setting, "fill": r["replica"] + 1,
+                             "gamma": r["gamma"], "f": res["f"], **b})
+    return pd.DataFrame(rows)
+
+
+def fits(table: pd.DataFrame) -> pd.DataFrame:
+    """ln(rate) = a - Delta_rate / Gamma per setting, f and band (uncensored rates, >= 3 Gammas)."""
+    rows = []
+    for (setting, f, band), grp in table[~table.censored].groupby(["setting", "f", "band"]):
+        if grp.gamma.nunique() < 2 or len(grp) < 3:
+            continue
+        x, y = 1 / grp.gamma.to_numpy(), np.log(grp.rate_per_100_cycles.to_numpy())
+        fit = stats.linregress(x, y)
+        half = stats.t.ppf(0.975, len(grp) - 2) * fit.stderr if len(grp) > 2 else float("nan")
+        rows.append({"setting": setting, "f": f, "band": band, "runs": len(grp),
+                     "gammas": ", ".join(f"{g:g}" for g in sorted(set(grp.gamma))),
+                     "delta_rate": -fit.slope, "delta_rate_lo": -fit.slope - half, "delta_rate_hi": -fit.slope + half,
+                     "rate_ratio_lowest_to_highest_gamma": float(
+                         np.exp(grp[grp.gamma == grp.gamma.min()].rate_per_100_cycles.apply(np.log).mean()
+                                - grp[grp.gamma == grp.gamma.max()].rate_per_100_cycles.apply(np.log).mean()))})
+    return pd.DataFrame(rows)
+
+
+def frequency_table(table: pd.DataFrame) -> pd.DataFrame:
+    """Per Gamma, band and frequency: the geometric-mean rate per 100 cycles (uncensored runs of
+    the protocol's contact law, i.e. settings that change only f)."""
+    t = table[~table.censored & table.setting.str.fullmatch(r"protocol|f=[0-9.]+")]
+    out = (t.groupby(["gamma", "band", "f"]).rate_per_100_cycles
+           .agg(runs="size", rate_geomean=lambda v: float(np.exp(np.log(v).mean()))).reset_index())
+    return out
+
+
+def figure(table: pd.DataFrame, out: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    bands = [f"{hi:.2f}-{lo:.2f}" for hi, lo in BANDS]
+    fig, axes = plt.subplots(1, len(bands), figsize=(3.6 * len(bands), 3.2), sharey=True)
+    keys = list(dict.fromkeys(zip(table.setting, table.f)))
+    for ax, band in zip(axes, bands):
+        for k, (setting, f) in enumerate(keys):
+            grp = table[(table.band == band) & (table.setting == setting) & (table.f == f)]
+            if grp.empty:
+                continue
+            ok, cen = grp[~grp.censored], grp[grp.censored]
+            ax.plot(1 / ok.gamma, ok.rate_per_100_cycles, "o", color=f"C{k}", ms=4,
+                    label=f"{setting}" if setting != "protocol" else "protocol (30 Hz)")
+            ax.plot(1 / cen.gamma, cen.rate_per_100_cycles, "v", color=f"C{k}", ms=4, mfc="none")
+        ax.set_yscale("log")
+        ax.set_xlabel("1/Γ")
+        ax.set_title(f"h/h0 from {band.replace('-', ' to ')}", fontsize=8)
+    axes[0].set_ylabel("creep rate / h0 per 100 cycles\n(phase-sampled; ▽ upper bound)")
+    axes[-1].legend(frameon=False, fontsize=6)
+    fig.tight_layout()
+    io.write_with(out / "creep.png", lambda p: fig.savefig(p, dpi=130))
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("specs", nargs="+")
+    ap.add_argument("--root", default=None)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    specs = [CampaignSpec.from_toml(p) for p in args.specs]
+    out = io.ensure_writable_dir(args.out, option="--out")
+    table = runs_table(specs, args.root)
+    if table.empty:
+        print(json.dumps({"runs": 0}))
+        return 0
+    io.write_csv(out / "creep.csv", table)
+    io.write_csv(out / "creep_fits.csv", fits(table))
+    io.write_csv(out / "creep_frequency.csv", frequency_table(table))
+    figure(table, out)
+    print(json.dumps({"rows": len(table), "out": str(out)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
