@@ -17,7 +17,7 @@ def golden_context(kind):
         "version": "golden", "run_id": "golden", "processors": "1 1 1",
         "mat": {"youngs": 1e7, "poisson": 0.3, "restitution": 0.5, "friction": 0.5, "wall_friction": 0.4,
                 "tube_friction": 0.3, "density": 7850, "rolling_friction": 0.0},
-        "contact_model": "model hertz tangential history",
+        "contact_model": "model hertz tangential history", "springs": None,
         "neighbor": {"skin": 0.0004, "binsize": 0.002}, "dt": 6.4e-06, "steps_per_period": 5202, "g": 9.81,
         "seeds": [100003, 100019], "clump_file": "clump.txt", "plate_stl": "plate.stl", "tube_stl": "tube.stl",
         "clump": {"n": 27},
@@ -246,6 +246,58 @@ def test_rolling_resistance_enters_the_contact_model(tmp_path):
         assert ("coefficientRollingFriction" in deck) == present
         if present:
             assert deck.count("rolling_friction epsd2") == 1 + deck.count("fix walls")
+
+
+def test_hooke_springs_reach_the_hertz_peak_overlap_and_the_restitution():
+    """hooke/stiffness's constant springs, checked against independent truths: the Hertz contact's peak
+    overlap in a head-on impact at hooke_velocity (its energy integral, solved numerically), and the
+    restitution of the linear spring-dashpot (its equation of motion, integrated); kt / kn as asked."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    from dem.liggghts.column import clump_volume, hooke_stiffness
+
+    spec = column_spec(0.4, material={"normal": "hooke/stiffness", "hooke_velocity": 0.15, "restitution": 0.4})
+    m = spec.material
+    springs = hooke_stiffness(spec)
+    spheres = sphere_chain(spec.shape, spec.D, spec.D, spec.D)
+    mass = m.density * clump_volume(spheres)
+    r, y_eff = spec.D / 2, m.youngs / (2 * (1 - m.poisson**2))
+    for (i, j), r_eff, m_eff in (((0, 0), r / 2, mass / 2), ((0, 1), r, mass), ((2, 0), r, mass)):
+        kn, kt = springs["kn"][i][j], springs["kt"][i][j]
+        # Hertz: F = 4/3 Y* sqrt(R*) delta^(3/2), potential 8/15 Y* sqrt(R*) delta^(5/2) = m* v^2 / 2
+        peak = brentq(lambda d: 8 / 15 * y_eff * np.sqrt(r_eff) * d**2.5 - 0.5 * m_eff * 0.15**2, 0, r)
+        assert 0.5 * kn * peak**2 == pytest.approx(0.5 * m_eff * 0.15**2, rel=1e-9)
+        assert kt / kn == pytest.approx(3 * (1 - m.poisson) / (2 - m.poisson))
+        gamma = springs["gamman"][i][j] * m_eff  # LIGGGHTS multiplies by the effective mass
+
+        def rhs(t, y):
+            return [y[1], -(kn * y[0] + gamma * y[1]) / m_eff]
+
+        leave = lambda t, y: y[0]  # noqa: E731
+        leave.terminal, leave.direction = True, -1
+        sol = solve_ivp(rhs, (0, 1), [0.0, 0.15], events=leave, rtol=1e-10, atol=1e-14, max_step=1e-5)
+        assert -sol.y_events[0][0][1] / 0.15 == pytest.approx(0.4, rel=1e-4)
+        assert springs["gammat"][i][j] / springs["gamman"][i][j] == pytest.approx(np.sqrt(kt / kn))
+    half = hooke_stiffness(column_spec(0.4, material={"normal": "hooke/stiffness", "kt_over_kn": 2 / 7}))
+    assert half["kt"][0][0] / half["kn"][0][0] == pytest.approx(2 / 7)
+
+
+def test_hooke_settings_need_the_hooke_model_and_enter_the_deck():
+    from dem.errors import InputError
+    from dem.liggghts.column import _context
+
+    with pytest.raises(InputError, match="hooke_velocity applies only with normal=hooke/stiffness"):
+        column_spec(0.4, material={"hooke_velocity": 0.2})
+    assert "normal" not in column_spec(0.4).normalised()["material"]  # Hertz runs keep their names
+    spec = column_spec(0.4, material={"normal": "hooke/stiffness"})
+    ctx = {**golden_context("collapse"), **{k: v for k, v in _context(spec, "t").items()
+                                            if k in ("mat", "contact_model", "springs")}}
+    deck = render("collapse.lmp.j2", ctx)
+    assert "pair_style      gran model hooke/stiffness tangential history" in deck
+    for key in ("kn", "kt", "gamman", "gammat"):
+        assert f"property/global {key} peratomtypepair 3" in deck
+    assert deck.count("gran model hooke/stiffness") == 1 + deck.count("fix walls")
 
 
 def test_paper_preset_material_is_refined_not_replaced_by_overrides():

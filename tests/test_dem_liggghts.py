@@ -307,3 +307,17 @@ def test_a_collapse_of_its_own_settings_runs_on_the_same_preparation(prepared):
     assert res["sim_seconds"] == pytest.approx(tm["collapse_steps"] * tm["dt"])
     h = pd.read_csv(run / "h.csv")
     assert np.isfinite(h["h_phase_over_h0"]).all() and h["h_phase_over_h0"].iloc[0] == pytest.approx(1, abs=0.05)
+
+
+def test_a_collapse_with_constant_springs_runs_on_a_hertz_preparation(prepared):
+    """model hooke/stiffness (the ratcheting hypothesis) restarts a Hertz-prepared packing: LIGGGHTS reads
+    the springs' tables, and the freed column stands (h/h0 near 1 after the ramp)."""
+    spec, root, prep = prepared
+    res = collapse(prep["run_dir"], spec, 1.5, dump_periods=2, collapse_set={"normal": "hooke/stiffness"})
+    run = Path(res["run_dir"])
+    assert res["collapse_set"] == {"normal": "hooke/stiffness"}
+    deck = (run / "collapse.in").read_text()
+    assert "pair_style      gran model hooke/stiffness tangential history" in deck
+    assert "property/global kn peratomtypepair 3" in deck
+    h = pd.read_csv(run / "h.csv")
+    assert np.isfinite(h["h_phase_over_h0"]).all() and h["h_phase_over_h0"].iloc[0] == pytest.approx(1, abs=0.05)

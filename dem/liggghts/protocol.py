@@ -40,6 +40,9 @@ class Material:
     tube_friction: float = 0.5  # particle-container
     rolling_friction: float = 0.0  # coefficient of rolling resistance (EPSD2), every pair; 0 = none
     tangential: str = "history"  # LIGGGHTS tangential model: "history" (Mindlin spring) or "no_history"
+    normal: str = "hertz"  # LIGGGHTS normal model: "hertz", or "hooke/stiffness" (constant kn, kt)
+    hooke_velocity: float = 0.1  # hooke/stiffness: impact speed (m/s) at which kn matches Hertz's overlap
+    kt_over_kn: float = 0.0  # hooke/stiffness: kt / kn; 0 = Hertz-Mindlin's 3 (1 - nu) / (2 - nu)
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,11 @@ class ColumnSpec:
         if self.plate_half_width < self.tube_diameter:
             raise InputError(f"plate_half_width must be >= the tube diameter {self.tube_diameter:g} m, "
                              f"got {self.plate_half_width:g}")
+        m, plain = self.material, Material()
+        if m.normal == "hertz":
+            for key in ("hooke_velocity", "kt_over_kn"):
+                if getattr(m, key) != getattr(plain, key):
+                    raise InputError(f"{key} applies only with normal=hooke/stiffness (normal is hertz)")
         if self.shape_spec:
             if not isinstance(self.shape_spec, dict) or self.shape_spec.get("shape") not in SHAPES:
                 raise InputError(f"shape must be one of {', '.join(SHAPES)}, got {self.shape_spec!r}")
@@ -168,7 +176,8 @@ class ColumnSpec:
 #: Parameters added after run stores existed, with the defaults they are left out at.
 ADDED_LATER = {"section_thickness": 1.0, "section_width": 1.0, "material.rolling_friction": 0.0,
                "phi_prep": 0.0, "height_tolerance": 0.0, "t_topup": 2.0, "max_topups": 4.0,
-               "prep_dump_periods": 0.0, "material.tangential": "history", "shape_spec": {}}
+               "prep_dump_periods": 0.0, "material.tangential": "history", "shape_spec": {},
+               "material.normal": "hertz", "material.hooke_velocity": 0.1, "material.kt_over_kn": 0.0}
 
 
 #: Presets.  ``quick``: a small column for qualitative comparisons of shapes by
@@ -303,6 +312,12 @@ PARAMS: tuple[Param, ...] = (
           material=True),
     Param("tangential", str, "", "history|no_history", "LIGGGHTS tangential model, every pair and wall: the "
           "Mindlin spring with its history per sphere pair, or none (viscous-Coulomb)", material=True),
+    Param("normal", str, "", "hertz|hooke/stiffness", "LIGGGHTS normal model, every pair and wall: Hertz (the "
+          "stiffnesses grow as the square root of the overlap), or linear springs of constant kn and kt", material=True),
+    Param("hooke_velocity", float, "m/s", "(0, 10]", "hooke/stiffness: kn gives the Hertz contact's peak overlap in a "
+          "head-on impact at this speed (LIGGGHTS hooke's rule)", material=True),
+    Param("kt_over_kn", float, "", "[0, 10]", "hooke/stiffness: kt / kn; 0: Hertz-Mindlin's ratio 3 (1 - nu) / (2 - nu)",
+          material=True),
 )
 PARAM = {p.name: p for p in PARAMS}
 #: Parameters set by their own arguments (--lw, --seed, --preset), not as overrides.
@@ -354,7 +369,7 @@ def parse_overrides(items) -> dict:
 #: same prepared packing (docs/dem-validity.md, part II): the vibration frequency and the contact
 #: law's coefficients.  Not those that fix the particles, the time step or the prepared overlaps.
 COLLAPSE_SETTABLE = ("f", "friction", "wall_friction", "tube_friction", "restitution", "rolling_friction",
-                     "tangential")
+                     "tangential", "normal", "hooke_velocity", "kt_over_kn")
 
 
 def collapse_overrides(items) -> dict:
