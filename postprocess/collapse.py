@@ -41,6 +41,30 @@ def time_to_fraction(t, y, level: float = 0.5) -> float | None:
     return float(t0 + (level - y0) * (t1 - t0) / (y1 - y0)) if y1 != y0 else float(t1)
 
 
+#: h/h0 bands between which :func:`creep_rates` reads the creep (the first slump, then deeper)
+CREEP_BANDS = ((0.95, 0.85), (0.85, 0.75), (0.75, 0.65))
+
+
+def creep_rates(t, y, f: float, bands=CREEP_BANDS) -> list[dict]:
+    """The creep per cycle between matched heights: for each band (hi, lo) of h/h0 that ``y`` enters,
+    the cycles f (t_lo - t_hi) between its first passages below hi and below lo (:func:`time_to_fraction`;
+    t in s, f in Hz) and the rate (hi - lo) / cycles in h0 per 100 cycles.  A band entered but not left
+    by the end of the record gives an upper bound on the rate (``censored``)."""
+    t = np.asarray(t, float)
+    rows = []
+    for hi, lo in bands:
+        t_hi, t_lo = time_to_fraction(t, y, hi), time_to_fraction(t, y, lo)
+        if t_hi is None:
+            continue
+        censored = t_lo is None
+        cycles = f * ((float(t[-1]) if censored else t_lo) - t_hi)
+        if cycles <= 0:
+            continue
+        rows.append({"band": f"{hi:.2f}-{lo:.2f}", "h_hi": hi, "h_lo": lo, "cycles": cycles,
+                     "rate_per_100_cycles": 100 * (hi - lo) / cycles, "censored": censored})
+    return rows
+
+
 def _estimate(value, se, dof, level=0.95):
     q = stats.t.ppf(0.5 + level / 2, max(dof, 1))
     return Estimate(float(value), float(se), float(value - q * se), float(value + q * se), level, dof)

@@ -127,3 +127,24 @@ def test_collapse_fit_fits_the_phase_sampled_series_unless_told_otherwise(rng):
     assert mean["tau_ci"][0] < 3.0 < mean["tau_ci"][1]
     with pytest.raises(InputError, match="series must be one of phase, mean"):
         collapse_fit(h, "median")
+
+
+def test_creep_rates_recover_known_rates_per_cycle_and_bound_an_unfinished_band():
+    """A piecewise-linear h(t) with known slopes, sampled once per period at 30 Hz: the rate in each
+    band is the slope per cycle; a band the record enters but does not leave is an upper bound."""
+    from postprocess.collapse import creep_rates
+
+    f = 30.0
+    t = np.arange(0, 20, 1 / f)
+    # -0.005 h0 per cycle down to 0.85, then -0.002 per cycle, stopping at 0.70
+    k1 = (1 - 0.85) / 0.005  # cycles
+    y = np.where(t * f < k1, 1 - 0.005 * t * f, 0.85 - 0.002 * (t * f - k1))
+    y = np.maximum(y, 0.70) + np.where(np.arange(len(t)) % 2, 0.001, 0.0)  # period-2 wobble above the trend
+    rows = {r["band"]: r for r in creep_rates(t, y, f)}
+    assert set(rows) == {"0.95-0.85", "0.85-0.75", "0.75-0.65"}
+    assert rows["0.95-0.85"]["rate_per_100_cycles"] == pytest.approx(0.5, rel=0.05)
+    assert rows["0.85-0.75"]["rate_per_100_cycles"] == pytest.approx(0.2, rel=0.05)
+    last = rows["0.75-0.65"]
+    assert last["censored"] and last["rate_per_100_cycles"] >= 100 * 0.05 / (f * t[-1])
+    assert not rows["0.95-0.85"]["censored"]
+    assert creep_rates(t, np.ones_like(t), f) == []  # a column that never slumps has no bands

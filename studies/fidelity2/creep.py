@@ -7,8 +7,8 @@ that falls as exp(-Delta/Gamma) and, at fixed Gamma, does not depend on f.  A ra
 springs (McNamara, Garcia-Rojo & Herrmann, PRE 77, 031304, 2008) advances by a similar step every
 cycle: its rate per cycle depends on Gamma only weakly.  To compare columns at the same structure, the
 rate is read between matched heights: for each band (h_hi, h_lo) of h/h0, the number of cycles between
-the first passages of the phase-sampled h(t) (h_phase, its running minimum) below h_hi and below h_lo,
-rate = (h_hi - h_lo) / cycles, in h0 per 100 cycles.  A band the record does not reach is left out
+the first passages of the phase-sampled h(t) (h_phase) below h_hi and below h_lo,
+rate = (h_hi - h_lo) / cycles, in h0 per 100 cycles (postprocess.collapse.creep_rates).  A band the record does not reach is left out
 (the rate is then below (h_hi - h_lo) over the cycles the record has, reported as an upper bound).
 
 Writes into DIR:
@@ -30,41 +30,9 @@ from scipy import stats
 
 from dem import io
 from dem.campaign import CampaignSpec, campaign_status
-from postprocess.collapse import collapse_series
+from postprocess.collapse import CREEP_BANDS, collapse_series, creep_rates
 
 SERIES = "h_phase_over_h0"
-BANDS = ((0.95, 0.85), (0.85, 0.75), (0.75, 0.65))  # h/h0
-
-
-def first_passage(t: np.ndarray, h: np.ndarray, level: float) -> float | None:
-    """The first time (s) at which the running minimum of ``h`` is below ``level``, linearly
-    interpolated between samples; None if it never is."""
-    low = np.minimum.accumulate(h)
-    below = np.flatnonzero(low < level)
-    if below.size == 0:
-        return None
-    k = below[0]
-    if k == 0:
-        return float(t[0])
-    h0, h1 = low[k - 1], low[k]
-    return float(t[k - 1] + (t[k] - t[k - 1]) * (h0 - level) / (h0 - h1))
-
-
-def band_rates(t: np.ndarray, h: np.ndarray, f: float) -> list[dict]:
-    """Per band of :data:`BANDS`: cycles between the passages and the rate (h0 per 100 cycles).
-    A band entered but not left by the end of the record gives an upper bound (censored)."""
-    rows = []
-    for hi, lo in BANDS:
-        t_hi, t_lo = first_passage(t, h, hi), first_passage(t, h, lo)
-        if t_hi is None:
-            continue
-        censored = t_lo is None
-        cycles = f * ((float(t[-1]) if censored else t_lo) - t_hi)
-        if cycles <= 0:
-            continue
-        rows.append({"band": f"{hi:.2f}-{lo:.2f}", "h_hi": hi, "h_lo": lo, "cycles": cycles,
-                     "rate_per_100_cycles": 100 * (hi - lo) / cycles, "censored": censored})
-    return rows
 
 
 def runs_table(specs: list[CampaignSpec], root_arg) -> pd.DataFrame:
@@ -78,7 +46,7 @@ def runs_table(specs: list[CampaignSpec], root_arg) -> pd.DataFrame:
             res = io.read_json(Path(r["run_dir"]) / "result.json")
             h = collapse_series(r["run_dir"])
             setting = ", ".join(f"{k}={v}" for k, v in (res.get("collapse_set") or {}).items()) or "protocol"
-            for b in band_rates(h.t.to_numpy(), h[SERIES].to_numpy(), res["f"]):
+            for b in creep_rates(h.t.to_numpy(), h[SERIES].to_numpy(), res["f"]):
                 rows.append({"campaign": spec.name, "setting": setting, "fill": r["replica"] + 1,
                              "gamma": r["gamma"], "f": res["f"], **b})
     return pd.DataFrame(rows)
@@ -116,7 +84,7 @@ def figure(table: pd.DataFrame, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    bands = [f"{hi:.2f}-{lo:.2f}" for hi, lo in BANDS]
+    bands = [f"{hi:.2f}-{lo:.2f}" for hi, lo in CREEP_BANDS]
     fig, axes = plt.subplots(1, len(bands), figsize=(3.6 * len(bands), 3.2), sharey=True)
     keys = list(dict.fromkeys(zip(table.setting, table.f)))
     for ax, band in zip(axes, bands):
