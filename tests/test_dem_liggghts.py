@@ -321,3 +321,23 @@ def test_a_collapse_with_constant_springs_runs_on_a_hertz_preparation(prepared):
     assert "property/global kn peratomtypepair 3" in deck
     h = pd.read_csv(run / "h.csv")
     assert np.isfinite(h["h_phase_over_h0"]).all() and h["h_phase_over_h0"].iloc[0] == pytest.approx(1, abs=0.05)
+
+
+def test_a_collapse_on_a_wider_plate_grows_the_domain_and_keeps_the_bodies(prepared):
+    """plate_half_width set for the collapse only: a plate of its own in a domain grown to hold it
+    (fresh plate mesh); a narrower plate than the preparation's is a one-line error."""
+    spec, root, prep = prepared
+    wide = 2 * spec.plate_half_width
+    res = collapse(prep["run_dir"], spec, 2.0, dump_periods=2, collapse_set={"plate_half_width": wide})
+    run = Path(res["run_dir"])
+    deck = (run / "collapse.in").read_text()
+    assert f"change_box      all x final {-1.05 * wide} {1.05 * wide}" in deck
+    assert "fix shake all move/mesh mesh plate_wide" in deck
+    assert res["lost_bodies"] == 0
+    h = pd.read_csv(run / "h.csv")  # the column stands on the new plate when the vibration starts
+    assert h["h_phase_over_h0"].iloc[0] == pytest.approx(1, abs=0.05)
+    xs = [float(line.split()[1]) for line in (run / "plate_wide.stl").read_text().splitlines()
+          if line.strip().startswith("vertex")]
+    assert max(xs) == pytest.approx(wide)
+    with pytest.raises(InputError, match="plate_half_width must be >= the preparation's"):
+        collapse(prep["run_dir"], spec, 2.0, dump_periods=2, collapse_set={"plate_half_width": spec.plate_half_width / 2 + 0.01})

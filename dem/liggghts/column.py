@@ -76,16 +76,20 @@ def prepare_layout(spec: ColumnSpec, v_clump: float | None = None) -> dict:
     per_wave = max(1, int(0.04 * math.pi * r_fill**2 * h_fill / v_p))
     vz = -0.5
     t_fall = (vz + math.sqrt(vz * vz + 2 * G * z_hi)) / G + 0.1  # fall, then settle before the height check
-    L = spec.plate_half_width
+    xy = _plate_box(spec.plate_half_width)
     return {
         "n_target": n_target, "pour_count": pour_count, "per_wave": per_wave,
         "max_waves": 4 * int(math.ceil(n_target / per_wave)) + 4,
         "t_wave": t_fall,
         "fill": {"radius": r_fill, "zlo": z_lo, "zhi": z_hi, "vz": vz},
         "tube_height": z_hi + D,
-        "box": {"xlo": -1.05 * L, "xhi": 1.05 * L, "ylo": -1.05 * L, "yhi": 1.05 * L,
-                "zlo": -0.01, "zhi": z_hi + 0.01},
+        "box": {"xlo": xy["lo"], "xhi": xy["hi"], "ylo": xy["lo"], "yhi": xy["hi"], "zlo": -0.01, "zhi": z_hi + 0.01},
     }
+
+
+def _plate_box(half_width: float) -> dict:
+    """The domain's extent in x and y (m) around a plate of this half width: 5 % beyond its edges."""
+    return {"lo": -1.05 * half_width, "hi": 1.05 * half_width}
 
 
 def prime_seed(k: int) -> int:
@@ -452,10 +456,6 @@ class Collapse(Stage):
                                  collapse_set=self.collapse_set)
         return self.prep_dir, collapse_prefix(self.gamma), params
 
-    def prep_tangential(self) -> str:
-        """The preparation's tangential model (its params.json)."""
-        return spec_of_record(RunDir(self.prep_dir).params()["spec"]).material.tangential
-
     def write_input(self, run: RunDir) -> None:
         spec, prep, run_dir, prep_dir = self.spec, self.prep, run.path, self.prep_dir
         frames = run_dir / "frames"
@@ -468,6 +468,13 @@ class Collapse(Stage):
             (run_dir / "contacts").mkdir()
         for name in ("clump.txt", "plate.stl", "tube.stl"):
             shutil.copyfile(prep_dir / name, run_dir / name)
+        prep_spec = spec_of_record(RunDir(prep_dir).params()["spec"])
+        wider = spec.plate_half_width != prep_spec.plate_half_width
+        if wider:  # a plate of the collapse's own, in a domain grown to hold it
+            if spec.plate_half_width < prep_spec.plate_half_width:
+                raise InputError(f"plate_half_width must be >= the preparation's {prep_spec.plate_half_width:g} m "
+                                 f"(the domain only grows), got {spec.plate_half_width:g}")
+            write_stl(run_dir / "plate_wide.stl", plate_triangles(spec.plate_half_width), "plate")
         ramp = spec.ramp_periods / spec.f
         spp = spec.steps_per_period
         chunk_steps = spec.chunk_periods * spp
@@ -485,12 +492,15 @@ class Collapse(Stage):
         wait_steps = -(int(prep["steps"]) + lift_steps) % spp
         t0_step = int(prep["steps"]) + lift_steps + wait_steps
         ctx = _context(spec, run_dir.name, self.mpi_procs)
+        suffix = "" if spec.material.tangential == prep_spec.material.tangential else "_fresh"
         ctx.update({
             "restart": "../column.restart", "clump": {"n": prep["spheres_per_body"]},
             "tube_removal": self.tube_removal, "lift_speed": LIFT_SPEED, "lift_steps": lift_steps,
             "wait_steps": wait_steps,
             # another tangential model than the preparation's: fresh meshes, their contact history dropped
-            "mesh_suffix": "" if spec.material.tangential == self.prep_tangential() else "_fresh",
+            "mesh_suffix": suffix,
+            "grow_box": {**_plate_box(spec.plate_half_width), "plate_stl": "plate_wide.stl"} if wider else None,
+            "plate_id": "plate_wide" if wider else f"plate{suffix}",
             "vib": {"t0_step": t0_step, "amplitude": spec.amplitude(self.gamma), "omega": 2 * math.pi * spec.f,
                     "ramp": ramp},
             "dump_every": self.dump_periods * spp, "collapse_steps": collapse_steps, "chunk_steps": chunk_steps,

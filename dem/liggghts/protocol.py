@@ -367,9 +367,10 @@ def parse_overrides(items) -> dict:
 
 #: Parameters a collapse may set apart from its preparation, so that a hypothesis is tested on the
 #: same prepared packing (docs/dem-validity.md, part II): the vibration frequency and the contact
-#: law's coefficients.  Not those that fix the particles, the time step or the prepared overlaps.
+#: law's coefficients, and a larger plate (for a pile that spreads further than the preparation's plate).
+#: Not those that fix the particles, the time step or the prepared overlaps.
 COLLAPSE_SETTABLE = ("f", "friction", "wall_friction", "tube_friction", "restitution", "rolling_friction",
-                     "tangential", "normal", "hooke_velocity", "kt_over_kn")
+                     "tangential", "normal", "hooke_velocity", "kt_over_kn", "plate_half_width")
 
 
 def collapse_overrides(items) -> dict:
