@@ -339,5 +339,7 @@ def test_a_collapse_on_a_wider_plate_grows_the_domain_and_keeps_the_bodies(prepa
     xs = [float(line.split()[1]) for line in (run / "plate_wide.stl").read_text().splitlines()
           if line.strip().startswith("vertex")]
     assert max(xs) == pytest.approx(wide)
+    before = sorted(p.name for p in Path(prep["run_dir"]).iterdir())
     with pytest.raises(InputError, match="plate_half_width must be >= the preparation's"):
         collapse(prep["run_dir"], spec, 2.0, dump_periods=2, collapse_set={"plate_half_width": spec.plate_half_width / 2 + 0.01})
+    assert sorted(p.name for p in Path(prep["run_dir"]).iterdir()) == before  # nothing written

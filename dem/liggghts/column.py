@@ -451,6 +451,10 @@ class Collapse(Stage):
         self.prep = RunDir(self.prep_dir).result()
         if self.prep is None:
             raise InputError(f"{self.prep_dir}: not a finished preparation (no result.json)")
+        self.prep_spec = spec_of_record(RunDir(self.prep_dir).params()["spec"])
+        if self.spec.plate_half_width < self.prep_spec.plate_half_width:
+            raise InputError(f"plate_half_width must be >= the preparation's {self.prep_spec.plate_half_width:g} m "
+                             f"(the domain only grows), got {self.spec.plate_half_width:g}")
         params = collapse_params(self.prep_dir.name, self.gamma, self.t_collapse, self.dump_periods,
                                  self.tube_removal, self.contacts, template_dir=self.template_dir,
                                  collapse_set=self.collapse_set)
@@ -468,12 +472,9 @@ class Collapse(Stage):
             (run_dir / "contacts").mkdir()
         for name in ("clump.txt", "plate.stl", "tube.stl"):
             shutil.copyfile(prep_dir / name, run_dir / name)
-        prep_spec = spec_of_record(RunDir(prep_dir).params()["spec"])
+        prep_spec = self.prep_spec
         wider = spec.plate_half_width != prep_spec.plate_half_width
         if wider:  # a plate of the collapse's own, in a domain grown to hold it
-            if spec.plate_half_width < prep_spec.plate_half_width:
-                raise InputError(f"plate_half_width must be >= the preparation's {prep_spec.plate_half_width:g} m "
-                                 f"(the domain only grows), got {spec.plate_half_width:g}")
             write_stl(run_dir / "plate_wide.stl", plate_triangles(spec.plate_half_width), "plate")
         ramp = spec.ramp_periods / spec.f
         spp = spec.steps_per_period
