@@ -45,6 +45,11 @@ def time_to_fraction(t, y, level: float = 0.5) -> float | None:
 CREEP_BANDS = ((0.95, 0.85), (0.85, 0.75), (0.75, 0.65))
 
 
+def creep_band(hi: float, lo: float) -> str:
+    """The name of a band of h/h0 in :func:`creep_rates`'s rows: "0.95-0.85"."""
+    return f"{hi:.2f}-{lo:.2f}"
+
+
 def creep_rates(t, y, f: float, bands=CREEP_BANDS) -> list[dict]:
     """The creep per cycle between matched heights: for each band (hi, lo) of h/h0 that ``y`` enters,
     the cycles f (t_lo - t_hi) between its first passages below hi and below lo (:func:`time_to_fraction`;
@@ -60,7 +65,7 @@ def creep_rates(t, y, f: float, bands=CREEP_BANDS) -> list[dict]:
         cycles = f * ((float(t[-1]) if censored else t_lo) - t_hi)
         if cycles <= 0:
             continue
-        rows.append({"band": f"{hi:.2f}-{lo:.2f}", "h_hi": hi, "h_lo": lo, "cycles": cycles,
+        rows.append({"band": creep_band(hi, lo), "h_hi": hi, "h_lo": lo, "cycles": cycles,
                      "rate_per_100_cycles": 100 * (hi - lo) / cycles, "censored": censored})
     return rows
 

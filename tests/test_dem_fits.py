@@ -145,6 +145,9 @@ def test_creep_rates_recover_known_rates_per_cycle_and_bound_an_unfinished_band(
     assert rows["0.95-0.85"]["rate_per_100_cycles"] == pytest.approx(0.5, rel=0.05)
     assert rows["0.85-0.75"]["rate_per_100_cycles"] == pytest.approx(0.2, rel=0.05)
     last = rows["0.75-0.65"]
-    assert last["censored"] and last["rate_per_100_cycles"] >= 100 * 0.05 / (f * t[-1])
+    # entered at cycle 80 (0.85 - 0.002 (80 - 30) = 0.75), never left: the bound is 0.10 h0 over the
+    # 519 cycles from there to the record's last sample (cycle 599)
+    assert last["censored"] and last["cycles"] == pytest.approx(519, rel=1e-6)
+    assert last["rate_per_100_cycles"] == pytest.approx(100 * 0.10 / 519, rel=1e-6)
     assert not rows["0.95-0.85"]["censored"]
     assert creep_rates(t, np.ones_like(t), f) == []  # a column that never slumps has no bands

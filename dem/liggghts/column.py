@@ -136,9 +136,7 @@ def hooke_stiffness(spec: ColumnSpec) -> dict:
     (the same damping ratio, as Hertz-Mindlin's)."""
     m = spec.material
     r = spec.section_thickness * spec.D / 2
-    spheres = sphere_chain(spec.shape, spec.spacing * spec.D, spec.section_thickness * spec.D,
-                           spec.section_width * spec.D)
-    mass = m.density * clump_volume(spheres)
+    mass = m.density * clump_volume(clump_spheres(spec))
     y_eff = m.youngs / (2 * (1 - m.poisson**2))
     ratio = m.kt_over_kn or 3 * (1 - m.poisson) / (2 - m.poisson)
     log_e = math.log(m.restitution)
@@ -161,6 +159,11 @@ def hooke_stiffness(spec: ColumnSpec) -> dict:
 def _steps(spec: ColumnSpec, seconds: float) -> int:
     """Whole vibration periods covering ``seconds``, in steps."""
     return int(math.ceil(seconds * spec.f)) * spec.steps_per_period
+
+
+def clump_spheres(spec: ColumnSpec) -> np.ndarray:
+    """The clump of ``spec``'s particle: its spheres (x, y, z, r in m, body frame)."""
+    return sphere_chain(spec.shape, spec.spacing * spec.D, spec.section_thickness * spec.D, spec.section_width * spec.D)
 
 
 def clump_volume(spheres: np.ndarray, samples: int = 400_000, seed: int = 0) -> float:
@@ -270,8 +273,7 @@ class Preparation(Stage):
 
     def write_input(self, run: RunDir) -> None:
         spec, run_dir = self.spec, run.path
-        self.spheres = spheres = sphere_chain(spec.shape, spec.spacing * spec.D, spec.section_thickness * spec.D,
-                                              spec.section_width * spec.D)
+        self.spheres = spheres = clump_spheres(spec)
         self.layout = layout = prepare_layout(spec, clump_volume(spheres) if spec.phi_prep > 0 else None)
         write_clump_file(run_dir / "clump.txt", spheres)
         write_stl(run_dir / "plate.stl", plate_triangles(spec.plate_half_width), "plate")
@@ -472,7 +474,7 @@ class Collapse(Stage):
             (run_dir / "contacts").mkdir()
         for name in ("clump.txt", "plate.stl", "tube.stl"):
             shutil.copyfile(prep_dir / name, run_dir / name)
-        prep_spec = self.prep_spec
+        prep_spec = self.prep_spec  # location() refused a plate narrower than the preparation's
         wider = spec.plate_half_width != prep_spec.plate_half_width
         if wider:  # a plate of the collapse's own, in a domain grown to hold it
             write_stl(run_dir / "plate_wide.stl", plate_triangles(spec.plate_half_width), "plate")

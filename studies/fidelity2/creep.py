@@ -30,7 +30,7 @@ from scipy import stats
 
 from dem import io
 from dem.campaign import CampaignSpec, campaign_status
-from postprocess.collapse import CREEP_BANDS, collapse_series, creep_rates
+from postprocess.collapse import CREEP_BANDS, collapse_series, creep_band, creep_rates
 
 SERIES = "h_phase_over_h0"
 
@@ -53,20 +53,20 @@ def runs_table(specs: list[CampaignSpec], root_arg) -> pd.DataFrame:
 
 
 def fits(table: pd.DataFrame) -> pd.DataFrame:
-    """ln(rate) = a - Delta_rate / Gamma per setting, f and band (uncensored rates, >= 3 Gammas)."""
+    """ln(rate) = a - Delta_rate / Gamma per setting, f and band (uncensored rates; >= 2 Gammas, >= 3 runs),
+    and the ratio of the geometric-mean rates at the lowest and the highest Gamma."""
     rows = []
-    for (setting, f, band), grp in table[~table.censored].groupby(["setting", "f", "band"]):
+    table = table[~table.censored].assign(log_rate=lambda t: np.log(t.rate_per_100_cycles))
+    for (setting, f, band), grp in table.groupby(["setting", "f", "band"]):
         if grp.gamma.nunique() < 2 or len(grp) < 3:
             continue
-        x, y = 1 / grp.gamma.to_numpy(), np.log(grp.rate_per_100_cycles.to_numpy())
-        fit = stats.linregress(x, y)
-        half = stats.t.ppf(0.975, len(grp) - 2) * fit.stderr if len(grp) > 2 else float("nan")
+        fit = stats.linregress(1 / grp.gamma, grp.log_rate)
+        half = stats.t.ppf(0.975, len(grp) - 2) * fit.stderr
+        by_gamma = grp.groupby("gamma").log_rate.mean()
         rows.append({"setting": setting, "f": f, "band": band, "runs": len(grp),
-                     "gammas": ", ".join(f"{g:g}" for g in sorted(set(grp.gamma))),
+                     "gammas": ", ".join(f"{g:g}" for g in by_gamma.index),
                      "delta_rate": -fit.slope, "delta_rate_lo": -fit.slope - half, "delta_rate_hi": -fit.slope + half,
-                     "rate_ratio_lowest_to_highest_gamma": float(
-                         np.exp(grp[grp.gamma == grp.gamma.min()].rate_per_100_cycles.apply(np.log).mean()
-                                - grp[grp.gamma == grp.gamma.max()].rate_per_100_cycles.apply(np.log).mean()))})
+                     "rate_ratio_lowest_to_highest_gamma": float(np.exp(by_gamma.iloc[0] - by_gamma.iloc[-1]))})
     return pd.DataFrame(rows)
 
 
@@ -84,7 +84,7 @@ def figure(table: pd.DataFrame, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    bands = [f"{hi:.2f}-{lo:.2f}" for hi, lo in CREEP_BANDS]
+    bands = [creep_band(hi, lo) for hi, lo in CREEP_BANDS]
     fig, axes = plt.subplots(1, len(bands), figsize=(3.6 * len(bands), 3.2), sharey=True)
     keys = list(dict.fromkeys(zip(table.setting, table.f)))
     for ax, band in zip(axes, bands):

@@ -63,7 +63,7 @@ def mc_members(collapses: pd.DataFrame, mc_dir: Path) -> pd.DataFrame:
 
 
 def compare(collapses: pd.DataFrame, mc: pd.DataFrame) -> pd.DataFrame:
-    collapses = collapses.assign(family=collapses["shape"].map(family))
+    """Per family (``collapses`` with its ``family`` column): the DEM column beside ``mc``'s members."""
     rows = []
     for fam, grp in collapses.groupby("family"):
         fills = grp.drop_duplicates("replica")
@@ -99,7 +99,6 @@ def figure(collapses: pd.DataFrame, mc: pd.DataFrame, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    collapses = collapses.assign(family=collapses["shape"].map(family))
     rho = dict(zip(mc.family, mc.mc_rho_ent))
     gammas = sorted(set(collapses.gamma))
     fig, axes = plt.subplots(1, len(gammas) + 1, figsize=(3.4 * (len(gammas) + 1), 3.1))
@@ -129,6 +128,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     collapses = pd.read_csv(Path(args.report) / "collapses.csv")
+    collapses = collapses.assign(family=collapses["shape"].map(family))
     mc = mc_members(collapses, Path(args.mc))
     out = io.ensure_writable_dir(args.out, option="--out")
     table = compare(collapses, mc)
