@@ -59,6 +59,8 @@ def run(args) -> int:
         from .campaign import sbatch_script, task_list
 
         out = args.out or os.path.join(root, "submit.sh")
+        if os.path.isdir(out):
+            raise InputError(f"--out must be a file name for the script, got the directory {out}")
         io.ensure_writable_dir(os.path.dirname(os.path.abspath(out)), option="--out")
         io.write_text(out, sbatch_script(spec, args.spec, root, args.partition, args.time))
         os.chmod(out, 0o755)
@@ -88,7 +90,10 @@ def run(args) -> int:
     from distributed import Client, LocalCluster
 
     if args.scheduler:
-        client = Client(args.scheduler)
+        try:
+            client = Client(args.scheduler, timeout=30)
+        except (OSError, ValueError, TypeError) as exc:  # unreachable, or not a scheduler address
+            raise InputError(f"--scheduler {args.scheduler}: cannot connect ({exc})") from None
         cluster = None
     else:
         n = args.workers or os.cpu_count() or 1

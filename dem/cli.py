@@ -18,6 +18,7 @@ import sys
 import time
 
 from . import __version__
+from .cli_args import COUNT, SEED, add_family
 from .errors import DemError
 
 
@@ -33,37 +34,13 @@ def _add_shape(p):
                    help="arm length over backbone width l/w, in [0, 1.3] (required, except for --shape polyline)")
     p.add_argument("--D", type=float, default=1.0, help="rod diameter (the length unit; default 1)")
     p.add_argument("--W", type=float, default=14.0, help="backbone length between arm centre lines (default 14 D)")
-    _add_family(p, polyline=True)
-    p.set_defaults(_parser=p)
-
-
-def _add_family(p, polyline):
-    from .geometry import ARC_SEGMENTS, SHAPES
-
-    g = p.add_argument_group("shape (default: the paper's u)")
-    choices = SHAPES if polyline else tuple(s for s in SHAPES if s != "polyline")
-    g.add_argument("--shape", choices=choices, default="u",
-                   help="u (default); z (arms on opposite sides); bent (arms at --angle to the backbone); "
-                        "c (an arc of --arc-segments segments subtending --arc-angle, of the u's rod length "
-                        "W (1 + 2 l/w))" + ("; polyline (--vertices)" if polyline else ""))
-    g.add_argument("--angle", type=float, default=None,
-                   help="bent: angle between each arm and the backbone, degrees in (0, 180); 90 is the u")
-    g.add_argument("--arc-angle", type=float, default=None,
-                   help="c: the angle the arc subtends at its centre (the opening angle), degrees in (0, 360); "
-                        "180 is a half circle")
-    g.add_argument("--arc-segments", type=int, default=None,
-                   help=f"c: number of straight segments of the arc (default {ARC_SEGMENTS})")
-    if polyline:
-        g.add_argument("--vertices", default=None,
-                       help='polyline: its vertices in units of D, "x,y;x,y;..." (or x,y,z triples in one plane)')
+    add_family(p, polyline=True)
 
 
 def _shape(args):
     """The particle the arguments describe (the u unless --shape says otherwise)."""
     from .geometry import make_shape
 
-    if args.lw is None and args.shape != "polyline":
-        args._parser.error("the following arguments are required: --lw")
     return make_shape(args.shape, lw=args.lw, D=args.D, W=args.W, angle=args.angle, arc_angle=args.arc_angle,
                       arc_segments=args.arc_segments, vertices=args.vertices)
 
@@ -111,13 +88,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = mcs.add_parser("excluded-volume", help="Monte Carlo excluded volume; prints one JSON object")
     _add_shape(ev)
-    ev.add_argument("--samples", type=int, default=2_000_000, help="random pairs to test (default 2e6)")
-    ev.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    ev.add_argument("--samples", type=COUNT, default=2_000_000, help="random pairs to test (default 2e6)")
+    ev.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
 
     pk = mcs.add_parser("pack", help="one packing by the paper's two-step algorithm, with entanglements")
     _add_shape(pk)
-    pk.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    pk.add_argument("--particles", type=int, default=None, help="cap on the number of particles (default: saturate)")
+    pk.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
+    pk.add_argument("--particles", type=COUNT, default=None, help="cap on the number of particles (default: saturate)")
     pk.add_argument("--out", required=True, help="output directory")
     _add_packing(pk)
 
@@ -125,12 +102,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--lw", default="0:1.3:0.036", help="START:STOP:STEP or a comma list (default 0:1.3:0.036)")
     sw.add_argument("--D", type=float, default=1.0, help="rod diameter (default 1)")
     sw.add_argument("--W", type=float, default=14.0, help="backbone length (default 14 D)")
-    _add_family(sw, polyline=False)
-    sw.add_argument("--replicas", type=int, default=3, help="packings per l/w (default 3)")
-    sw.add_argument("--samples", type=int, default=2_000_000, help="excluded-volume samples per l/w (default 2e6)")
-    sw.add_argument("--seed", type=int, default=0, help="random seed of the whole sweep (default 0)")
-    sw.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
-    sw.add_argument("--particles", type=int, default=None, help="cap on particles per packing")
+    add_family(sw, polyline=False)
+    sw.add_argument("--replicas", type=COUNT, default=3, help="packings per l/w (default 3)")
+    sw.add_argument("--samples", type=COUNT, default=2_000_000, help="excluded-volume samples per l/w (default 2e6)")
+    sw.add_argument("--seed", type=SEED, default=0, help="random seed of the whole sweep (default 0)")
+    sw.add_argument("--jobs", type=COUNT, default=None, help="worker processes (default: one per core)")
+    sw.add_argument("--particles", type=COUNT, default=None, help="cap on particles per packing")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--out", required=True, help="output directory (resumable)")
     _add_packing(sw)
@@ -142,9 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     va = mcs.add_parser("variants", help="phi_f and <N> under each documented interpretation of the algorithm")
     va.add_argument("--lw", default="0.144,0.34,0.72", help="l/w values (default 0.144,0.34,0.72)")
-    va.add_argument("--replicas", type=int, default=2, help="packings per variant and l/w (default 2)")
-    va.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    va.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    va.add_argument("--replicas", type=COUNT, default=2, help="packings per variant and l/w (default 2)")
+    va.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
+    va.add_argument("--jobs", type=COUNT, default=None, help="worker processes (default: one per core)")
     va.add_argument("--no-progress", action="store_true", help="no progress bar")
     va.add_argument("--out", required=True, help="output directory (resumable)")
     return parser
@@ -154,8 +131,6 @@ def _cmd_variants(args) -> int:
     from .sweep import parse_lw
     from .variants import run_variants
 
-    if args.replicas < 1:
-        raise DemError(f"replicas must be an integer >= 1, got {args.replicas}")
     table = run_variants(args.out, parse_lw(args.lw), args.replicas, args.seed, args.jobs, not args.no_progress)
     from .variants import markdown_table
 
@@ -215,8 +190,6 @@ def _cmd_sweep(args) -> int:
     family = shape_spec(args.shape, angle=args.angle, arc_angle=args.arc_angle, arc_segments=args.arc_segments)
     for lw in lws:  # validate every point before starting
         Packing(family_shape(lw, args.D, args.W, family), **opts)
-    if args.jobs is not None and args.jobs < 1:
-        raise DemError(f"jobs must be an integer >= 1, got {args.jobs}")
     spec = SweepSpec(lws=lws, replicas=args.replicas, samples=args.samples, seed=args.seed, D=args.D, W=args.W,
                      packing=opts, shape=family)
     res = run_sweep(spec, args.out, jobs=args.jobs, progress=not args.no_progress)

@@ -2,24 +2,24 @@
 from __future__ import annotations
 
 import json
-import math
 from concurrent.futures import ThreadPoolExecutor
 
+from .cli_args import COUNT, add_family
 from .errors import InputError
 
 RESULT_KEYS = ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
                "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir")
 
 def add_parser(sub) -> None:
+    from .liggghts.protocol import TUBE_REMOVALS
+
     col = sub.add_parser("column", help="DEM columns with LIGGGHTS: prepare, then collapse at several Gamma")
     cs = col.add_subparsers(dest="column_command", required=True, parser_class=sub._parser_class)
     for name, helptext in (("prepare", "prepare (or reuse) a column for l/w, seed and preset"),
                            ("collapse", "prepare if needed, then collapse the column at each Gamma")):
         p = cs.add_parser(name, help=helptext)
         p.add_argument("--lw", type=float, default=None, help="l/w in [0, 1.3] (required, except for --shape polyline)")
-        from .cli import _add_family
-
-        _add_family(p, polyline=True)
+        add_family(p, polyline=True)
         p.add_argument("--seed", type=int, default=1, help="seed of the pour (default 1)")
         p.add_argument("--preset", default="quick", help="quick (laptop, qualitative) or paper (cluster)")
         p.add_argument("--set", action="append", metavar="KEY=VALUE",
@@ -34,7 +34,7 @@ def add_parser(sub) -> None:
         if name == "collapse":
             p.add_argument("--gamma", required=True, help="comma list of peak accelerations, e.g. 2,3")
             p.add_argument("--t-collapse", type=float, default=None, help="seconds after the ramp (preset default)")
-            p.add_argument("--tube-removal", default="instant", choices=["instant", "lift", "kept"],
+            p.add_argument("--tube-removal", default="instant", choices=TUBE_REMOVALS,
                            help="instant (default), lift (the tube rises at 5 cm/s), or kept (the in-tube "
                                 "shaking goes on: a continued preparation)")
             p.add_argument("--contact-windows", default=None, metavar="START:LENGTH,...",
@@ -45,7 +45,7 @@ def add_parser(sub) -> None:
                            help="a setting of the collapses only, not of the preparation (the same prepared "
                                 "column): f, friction, wall_friction, tube_friction, restitution, "
                                 "rolling_friction, tangential; e.g. tangential=no_history, f=15")
-            p.add_argument("--jobs", type=int, default=2, help="collapses run side by side (default 2)")
+            p.add_argument("--jobs", type=COUNT, default=2, help="collapses run side by side (default 2)")
     add_fit_parser(cs)
     cs.add_parser("params", help="the column parameters (--set KEY=VALUE): type, unit, allowed range, presets")
 
@@ -65,8 +65,11 @@ def run_fit(args) -> int:
         d = Path(d)
         if not (d / "timing.json").exists():
             raise InputError(f"{d}: not a collapse run directory (no timing.json)")
-        old = io.read_json(d / "result.json") if (d / "result.json").exists() else {}
-        res = read_collapse(d)
+        try:
+            old = io.read_json(d / "result.json") if (d / "result.json").exists() else {}
+            res = read_collapse(d)
+        except (OSError, ValueError, KeyError, TypeError) as exc:  # a damaged or unfinished run directory
+            raise InputError(f"{d}: cannot be refitted ({type(exc).__name__}: {exc})") from None
         res.update({k: old[k] for k in ("wall_seconds", "software") if k in old})
         io.write_json(d / "result.json", res)
         print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
@@ -90,18 +93,10 @@ def parse_contact_windows(text: str | None, every: int) -> dict | None:
 
 def _lw_and_shape(args) -> tuple[float, dict]:
     """``(lw, shape)`` of the column commands' --lw and --shape options (a polyline has l/w 0)."""
-    if args.shape == "polyline":
-        if args.lw is not None:
-            raise InputError("lw does not apply to --shape polyline (its vertices fix it)")
-        lw = 0.0
-    elif args.lw is None:
-        raise InputError("the following arguments are required: --lw")
-    else:
-        lw = args.lw
-    shape = {"shape": args.shape, **{k: v for k, v in (("angle", args.angle), ("arc_angle", args.arc_angle),
-                                                     ("arc_segments", args.arc_segments),
-                                                     ("vertices", args.vertices)) if v is not None}}
-    return lw, ({} if shape == {"shape": "u"} else shape)
+    from .geometry import family_lw, shape_spec
+
+    return family_lw(args.shape, args.lw), shape_spec(args.shape, args.angle, args.arc_angle, args.arc_segments,
+                                                      args.vertices)
 
 
 def run(args) -> int:
@@ -129,16 +124,12 @@ def run(args) -> int:
         gammas = [float(g) for g in args.gamma.split(",") if g.strip()]
     except ValueError:
         raise InputError(f"gamma must be a comma list of numbers, got {args.gamma!r}") from None
-    from .liggghts.protocol import GAMMA_RANGE
+    from .liggghts.protocol import check_gamma
 
-    lo, hi = GAMMA_RANGE
     if not gammas:
         raise InputError(f"gamma must be a comma list of numbers, got {args.gamma!r}")
     for g in gammas:
-        if not (math.isfinite(g) and lo < g <= hi):
-            raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {g:g}")
-    if args.jobs < 1:
-        raise InputError(f"jobs must be an integer >= 1, got {args.jobs}")
+        check_gamma(g)
     from .liggghts.column import _contact_windows
     from .liggghts.protocol import PARAM, collapse_overrides, with_collapse_overrides
 

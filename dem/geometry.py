@@ -21,20 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import checks
 from .errors import InputError
 
 #: Allowed range of the arm-to-width ratio l/w of the u-particle.
 LW_RANGE = (0.0, 1.3)
-
-
-def _check_finite(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(value):
-        raise InputError(f"{name} must be a finite number, got {value!r}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -239,9 +230,9 @@ ARC_SEGMENTS = 8
 
 def _family_lengths(lw, D, W):
     """Validate (lw, D, W) for every family with an l/w (the u's included); returns floats."""
-    lw = _check_finite("lw", lw)
-    D = _check_finite("D", D)
-    W = _check_finite("W", W)
+    lw = checks.finite("lw", lw)
+    D = checks.finite("D", D)
+    W = checks.finite("W", W)
     if D <= 0:
         raise InputError(f"D must be > 0, got {D:g}")
     if W <= 2 * D:
@@ -253,7 +244,7 @@ def _family_lengths(lw, D, W):
 
 
 def _angle(name, value, lo, hi):
-    value = _check_finite(name, value)
+    value = checks.finite(name, value)
     if not lo < value < hi:
         raise InputError(f"{name} must be in ({lo:g}, {hi:g}) degrees, got {value:g}")
     return value
@@ -357,7 +348,7 @@ def polyline_particle(vertices, D: float = 1.0) -> Shape:
     it (the same floating-point numbers, hence the same v_p).  Segments are
     numbered along the chain.
     """
-    D = _check_finite("D", D)
+    D = checks.finite("D", D)
     if D <= 0:
         raise InputError(f"D must be > 0, got {D:g}")
     if isinstance(vertices, str):
@@ -481,14 +472,11 @@ def make_shape(shape: str = "u", lw: float | None = None, D: float = 1.0, W: flo
     for key, value in given.items():
         if value is not None and key not in uses[shape]:
             raise InputError(f"{key} does not apply to shape {shape!r}")
+    lw = family_lw(shape, lw)
     if shape == "polyline":
-        if lw is not None:
-            raise InputError("lw does not apply to shape 'polyline' (its vertices fix it)")
         if vertices is None:
             raise InputError("vertices are required for shape 'polyline'")
         return polyline_particle(vertices, D)
-    if lw is None:
-        raise InputError(f"lw is required for shape {shape!r}")
     if shape == "u":
         return u_particle(lw, D, W)
     if shape == "z":
@@ -500,6 +488,18 @@ def make_shape(shape: str = "u", lw: float | None = None, D: float = 1.0, W: flo
     if arc_angle is None:
         raise InputError("arc_angle is required for shape 'c' (degrees subtended by the arc)")
     return c_particle(lw, arc_angle, ARC_SEGMENTS if arc_segments is None else arc_segments, D, W)
+
+
+def family_lw(shape: str, lw):
+    """The l/w that names a member of family ``shape``: a polyline has none (its vertices fix it;
+    the run records give it l/w 0), every other family needs one."""
+    if shape == "polyline":
+        if lw is not None:
+            raise InputError("lw does not apply to shape 'polyline' (its vertices fix it)")
+        return 0.0
+    if lw is None:
+        raise InputError(f"lw is required for shape {shape!r}")
+    return lw
 
 
 def shape_spec(shape: str = "u", angle=None, arc_angle=None, arc_segments=None, vertices=None) -> dict:

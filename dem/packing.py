@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 
+from . import checks
 from .compute import Compute, result
 from .errors import InputError
 from .geometry import Shape
@@ -41,23 +42,6 @@ from .mc.kernels import seed_state
 PAPER_BOX = 52.0
 PAPER_MAX_FAIL = 10_000
 PAPER_STEP = 0.1  # in units of D
-
-
-def _positive(name, value, allow_zero=False):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise InputError(f"{name} must be a finite number {bound}, got {value!r}")
-    return v
-
-
-def _count(name, value, minimum=1):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 class Packing(Compute):
@@ -98,23 +82,23 @@ class Packing(Compute):
     ):
         D = shape.D
         self.shape = shape
-        self.lx = _positive("lx", PAPER_BOX * D if lx is None else lx)
-        self.ly = _positive("ly", PAPER_BOX * D if ly is None else ly)
-        self.height = _positive("height", PAPER_BOX * D if height is None else height)
+        self.lx = checks.positive("lx", PAPER_BOX * D if lx is None else lx)
+        self.ly = checks.positive("ly", PAPER_BOX * D if ly is None else ly)
+        self.height = checks.positive("height", PAPER_BOX * D if height is None else height)
         self.periodic = bool(periodic)
-        self.max_fail = _count("max_fail", max_fail)
-        self.n_cap = None if n_cap is None else _count("particles", n_cap)
-        self.step = _positive("step", step) * D
-        self.rotate = _positive("rotate", rotate, allow_zero=True)
-        self.block = _count("block", block)
-        self.tol = _positive("tol", tol) * D
-        self.max_sweeps = _count("max_sweeps", max_sweeps)
+        self.max_fail = checks.count("max_fail", max_fail)
+        self.n_cap = None if n_cap is None else checks.count("particles", n_cap)
+        self.step = checks.positive("step", step) * D
+        self.rotate = checks.positive("rotate", rotate, allow_zero=True)
+        self.block = checks.count("block", block)
+        self.tol = checks.positive("tol", tol) * D
+        self.max_sweeps = checks.count("max_sweeps", max_sweeps)
         rmax = float(np.max(np.linalg.norm(shape.segments, axis=2)))
         reach = self.step + self.rotate * rmax  # largest end-point move of one trial
         if skin is None:  # 1 D, or enough to re-list every few accepted rotations
             skin = max(1.0 * D, 2 * reach + 0.6 * D) / D
-        self.skin = _positive("skin", skin) * D
-        self.chunk_len = _positive("chunk_len", chunk_len) * D
+        self.skin = checks.positive("skin", skin) * D
+        self.chunk_len = checks.positive("chunk_len", chunk_len) * D
         if self.skin <= 2 * reach:
             raise InputError(f"skin must be > {2 * reach / D:.4g} D (twice the largest end-point move of one trial), got {self.skin / D:g} D")
         size = shape.contact_range  # the particle's extent in any orientation

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
@@ -19,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import io, theory
+from . import checks, io, theory
 from .errors import InputError
 from .geometry import LW_RANGE, family_shape
 
@@ -72,6 +71,7 @@ class SweepSpec:
             raise InputError(f"replicas must be an integer >= 1, got {self.replicas}")
         if self.samples < 1:
             raise InputError(f"samples must be an integer >= 1, got {self.samples}")
+        checks.seed(self.seed)
 
 
 # ----------------------------------------------------------------- tasks
@@ -130,7 +130,7 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, progress: bool = Tr
     spec.validate()
     out = io.ensure_writable_dir(out)
     points = io.ensure_writable_dir(out / "points")
-    jobs = max(1, int(jobs or os.cpu_count() or 1))
+    jobs = checks.jobs(jobs)
     sd = asdict(spec)
     sd["packing"] = dict(spec.packing)
     if not sd.get("shape"):

@@ -8,11 +8,10 @@ phi_f (both pile-height definitions), the bulk-slab fraction and <N>.
 from __future__ import annotations
 
 import json
-import os
 import numpy as np
 import pandas as pd
 
-from . import io
+from . import checks, io
 from .sweep import execute, load_if_valid, lw_key, pack_params, pack_task
 
 #: (name, description, packing options).  The first is the paper as written.
@@ -30,9 +29,9 @@ VARIANTS = [
 def run_variants(out, lws=(0.144, 0.34, 0.72), replicas: int = 2, seed: int = 0, jobs: int | None = None,
                  progress: bool = True) -> pd.DataFrame:
     """Run (or resume) every variant at every l/w; returns the table."""
+    seed, jobs, replicas = checks.seed(seed), checks.jobs(jobs), checks.count("replicas", replicas)
     out = io.ensure_writable_dir(out)
     points = io.ensure_writable_dir(out / "points")
-    jobs = max(1, int(jobs or os.cpu_count() or 1))
     tasks, done = [], []
     for name, _, opts in VARIANTS:
         spec = json.loads(json.dumps({"D": 1.0, "W": 14.0, "seed": seed, "packing": opts}))

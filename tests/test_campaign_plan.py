@@ -6,7 +6,7 @@ import pytest
 
 from dem.campaign import CampaignSpec, campaign_status, expand, preparations, sbatch_script, slurm_arrays, task_list
 from dem.errors import InputError
-from dem.store import collapse_dir, prepare_dir
+from dem.liggghts.rundirs import collapse_dir, prepare_dir
 
 SPEC = """
 name = "plan"

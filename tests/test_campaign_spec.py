@@ -1,4 +1,5 @@
 """Campaign specs, status records and tables: pure Python (no LIGGGHTS, no Dask)."""
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -8,13 +9,7 @@ import pytest
 from dem.campaign import CampaignSpec
 from dem.errors import InputError
 
-from campaign_specs import TINY
-
-
-def write_spec(tmp_path, name="tiny", extra=""):
-    path = tmp_path / f"{name}.toml"
-    path.write_text(TINY.format(name=name, extra=extra))
-    return path
+from campaign_specs import write_spec
 
 
 @pytest.mark.parametrize("shapes, expected", [
@@ -30,8 +25,13 @@ def test_shapes_as_start_stop_step(tmp_path, shapes, expected):
 
 
 @pytest.mark.parametrize("shapes, match", [
-    ("{start = 0.1, stop = 0.7, step = 0}", "shapes.step must be > 0"),
+    ("{start = 0.1, stop = 0.7, step = 0}", "shapes.step must be a finite number > 0"),
     ("{start = 0.1, stop = 0.7}", "shapes must be a list or"),
+    ("{start = 0.1, stop = nan, step = 0.1}", "shapes.stop must be a finite number"),
+    ("{start = 0.1, stop = inf, step = 0.1}", "shapes.stop must be a finite number"),
+    ("{start = 0.1, stop = 1.0, step = 1e-9}", "must give 1 to 10000 values"),
+    ('[{shape = "c", lw = 0.4, arc_angle = 180, arc_segments = 8.9}]', "arc_segments must be a whole number"),
+    ('[{shape = "c", lw = 0.4, arc_angle = 180, arc_segments = nan}]', "arc_segments must be a whole number"),
     ("{start = 0.1, stop = 2.0, step = 0.5}", "lw must be in"),
 ])
 def test_bad_shape_ranges_are_one_line_errors(tmp_path, shapes, match):
@@ -129,6 +129,8 @@ def test_a_retried_failure_shows_as_running(tmp_path):
     ('f = "fast"', "f must be a number"), ('gammas = ["x"]', "gammas must be a list of numbers"),
     ("shapes = 0.4", "shapes must be a list"), ("overrides = 3", "overrides must be a table"),
     ("seed = 300", "seed must be in [0, 250]"), ("preset = 1", "preset must be a string"),
+    ("replicas = inf", "replicas must be an integer"), ("seed = nan", "seed must be an integer"),
+    ("gammas = [nan]", "gamma must be in (0, 10]"),
 ])
 def test_badly_typed_spec_keys_are_one_line_errors(tmp_path, line, needle):
     base = {"name": '"t"', "shapes": "[0.4]", "gammas": "[2.0]"}
@@ -136,5 +138,13 @@ def test_badly_typed_spec_keys_are_one_line_errors(tmp_path, line, needle):
     text = "\n".join(f"{k} = {v}" for k, v in base.items() if k != key) + "\n" + line + "\n"
     path = tmp_path / "t.toml"
     path.write_text(text)
-    with pytest.raises(InputError, match=needle.replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(InputError, match=re.escape(needle)):
         CampaignSpec.from_toml(path)
+
+
+def test_a_spec_path_that_cannot_be_read_is_a_one_line_error(tmp_path):
+    with pytest.raises(InputError, match="cannot be read"):
+        CampaignSpec.from_toml(tmp_path)  # a directory
+    (tmp_path / "latin1.toml").write_bytes(b'name = "caf\xe9"\n')
+    with pytest.raises(InputError, match="not valid TOML"):
+        CampaignSpec.from_toml(tmp_path / "latin1.toml")

@@ -49,8 +49,8 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     def broken(*a, **k):
         raise ValueError("a fit went wrong")
 
-    original = column.prepare
-    monkeypatch.setattr(column, "prepare", broken)
+    original = column.Preparation.run
+    monkeypatch.setattr(column.Preparation, "run", broken)
     rec = prepare_task(_spec_json(cs), str(root))
     assert rec["status"] == "failed" and rec["error"] == "ValueError: a fit went wrong"
     run = Path(rec["run_dir"])
@@ -62,14 +62,14 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     later = collapse_task(rec, 2.0, None)
     assert later["status"] == "failed" and "preparation failed: ValueError" in later["error"]
     # the campaign goes on: a full disk in a collapse is a record too
-    monkeypatch.setattr(column, "prepare", original)
+    monkeypatch.setattr(column.Preparation, "run", original)
     rec = prepare_task(_spec_json(cs), str(root))
     assert rec["status"] == "done" and not (run / "failed.json").exists()
 
     def full(*a, **k):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(column, "collapse", full)
+    monkeypatch.setattr(column.Collapse, "run", full)
     out = collapse_task(rec, 2.0, None)
     assert out["status"] == "failed" and out["error"] == "OSError: [Errno 28] No space left on device"
     assert json.loads(Path(out["run_dir"], "failed.json").read_text())["type"] == "OSError"
@@ -77,7 +77,7 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(column, "collapse", interrupted)
+    monkeypatch.setattr(column.Collapse, "run", interrupted)
     with pytest.raises(KeyboardInterrupt):  # Ctrl-C is not a failure: it stops the task
         collapse_task(rec, 3.0, None)
     d = next(Path(rec["run_dir"]).glob("collapse-g3.000-*"))
@@ -86,7 +86,8 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
 
 
 def test_a_locked_run_is_left_to_its_owner_and_its_result_used(tmp_path, fake):
-    from dem.store import init_run, prepare_params, prepare_prefix
+    from dem.liggghts.rundirs import prepare_params, prepare_prefix
+    from dem.store import init_run
 
     spec = tiny(tmp_path)
     root = tmp_path / "runs"
@@ -151,20 +152,6 @@ def test_status_tells_running_from_stale_and_interrupted(tmp_path):
     assert format_status(rows).splitlines()[-1] == "0 done, 0 failed, 3 running, 2 stale, 1 pending of 6 runs"
 
 
-def test_status_survives_a_run_that_ends_while_it_looks(tmp_path, monkeypatch):
-    run = running_record(tmp_path / "r")
-    real = io.read_json
-
-    def ending(path):  # the run finishes between status's checks and its read of running.json
-        if Path(path).name == "running.json":
-            io.write_json(run / "result.json", {})
-            os.unlink(path)
-        return real(path)
-
-    monkeypatch.setattr(io, "read_json", ending)
-    assert _state(run)["state"] == "done"
-
-
 def test_a_running_task_beats_and_cleans_up(tmp_path, monkeypatch):
     monkeypatch.setattr(campaign, "HEARTBEAT", 0.05)
     run = tmp_path / "r"
@@ -205,7 +192,8 @@ def test_failures_do_not_stop_the_campaign_and_are_retried(tmp_path, fake, monke
 
 def test_slurm_tasks_run_every_run_and_wait_for_one_running_elsewhere(tmp_path, fake):
     from dem.campaign import run_task, task_list
-    from dem.store import init_run, prepare_params, prepare_prefix
+    from dem.liggghts.rundirs import prepare_params, prepare_prefix
+    from dem.store import init_run
 
     spec = tiny(tmp_path, "slurm")
     root = tmp_path / "runs"

@@ -8,6 +8,8 @@ from dem.liggghts.deck import DeckError, render
 from dem.liggghts.poses import fit_poses
 from dem.liggghts.protocol import column_spec
 
+from geometry_refs import point_segment_distance
+
 GOLDEN = Path(__file__).parent / "data" / "golden"
 
 
@@ -77,10 +79,8 @@ def stage_input(stage):
     """What a stage writes before LIGGGHTS runs: its run directory and its deck (the version
     line made neutral)."""
     from dem import __version__
-    from dem.store import RunDir
 
-    stage.check()
-    run = RunDir.init(*stage.location())
+    run = stage.run_dir()
     stage.write_input(run)
     text = (run.path / stage.deck).read_text()
     return run, text.replace(f"Rendered by dem {__version__} for run", "Rendered by dem VERSION for run")
@@ -97,7 +97,9 @@ def test_decks_rendered_from_real_specs_match_the_golden_files(tmp_path, monkeyp
     spec = REAL_SPECS[name]()
     prep, text = stage_input(Preparation(spec, tmp_path))
     assert text == (GOLDEN / f"spec_prepare_{name}.in").read_text()
-    assert prep.name == {"quick": "prep-lw0.400-s1-2d974b67e4935e6e"}.get(name, prep.name)
+    # the names of stores made by earlier versions stand
+    assert prep.name == {"quick": "prep-lw0.400-s1-2d974b67e4935e6e", "paper": "prep-lw0.400-s2-3eb05d9766574783",
+                         "topup": "prep-lw0.150-s3-42ea69e6b8cec79b"}[name]
     # a preparation ends on a whole vibration period (its shaking, ramp and rest are whole periods)
     io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
                                               "column_height": 0.0175, "run_dir": str(prep.path)})
@@ -194,7 +196,7 @@ def test_flat_section_is_parallel_chains_across_the_plane():
     # (1.52 - 0.6) / 0.6 -> 2 gaps, 3 chains at -0.46, 0, +0.46 D; every sphere lies on one of them
     offs = [_offset_polyline(poly, s * D) for s in (-0.46, 0.0, 0.46)]
     def dist_to(p, line):
-        return min(_point_segment(p, a, b) for a, b in zip(line[:-1], line[1:]))
+        return min(point_segment_distance(p, a, b) for a, b in zip(line[:-1], line[1:]))
     d = np.array([[dist_to(p, line) for line in offs] for p in flat[:, :3]])
     assert np.all(d.min(axis=1) < 1e-9 * D) and np.all(np.bincount(d.argmin(axis=1)) > 20)
     # the section spans 1.52 D across the backbone
@@ -209,13 +211,8 @@ def test_flat_section_is_parallel_chains_across_the_plane():
     assert spec.rayleigh_time == pytest.approx(0.6 * column_spec(0.4).rayleigh_time)
 
 
-def _point_segment(p, a, b):
-    t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
-    return float(np.linalg.norm(p - (a + t * (b - a))))
-
-
 def test_new_parameters_at_their_defaults_keep_run_names():
-    from dem.store import prepare_params
+    from dem.liggghts.rundirs import prepare_params
 
     spec = column_spec(0.4)
     assert "section_width" not in spec.normalised()

@@ -6,16 +6,13 @@ from dem.campaign import CampaignSpec, campaign_status
 from dem.errors import InputError
 from dem.liggghts.clump import sphere_chain
 from dem.liggghts.protocol import column_spec
-from dem.store import prepare_dir
+from dem.liggghts.rundirs import prepare_dir
+
+from geometry_refs import point_segment_distance
 
 FAMILIES = [({"shape": "z"}, "z"), ({"shape": "bent", "angle": 60}, "bent60"),
             ({"shape": "c", "arc_angle": 180}, "c180"),
             ({"shape": "polyline", "vertices": "0,4.76;0,0;14,0;14,4.76"}, None)]
-
-
-def point_segment_distance(p, a, b):
-    t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
-    return np.linalg.norm(p - (a + t * (b - a)))
 
 
 def test_u_runs_keep_their_names_whatever_the_shape_argument():
@@ -91,7 +88,7 @@ def test_campaign_specs_take_shape_tables_and_numbers(tmp_path):
     assert len(rows) == 3 * 2 * 3
     assert [r["shape"] for r in rows if r["kind"] == "prepare"] == ["u", "u", "z", "z", "bent60", "bent60"]
     assert len({r["run_dir"] for r in rows}) == len(rows)
-    for bad, match in (('[{shape = "z"}]', "needs an lw"), ('[{shape = "polyline", lw = 0.4, vertices = "0,0;1,0"}]',
+    for bad, match in (('[{shape = "z"}]', "lw is required"), ('[{shape = "polyline", lw = 0.4, vertices = "0,0;1,0"}]',
                                                              "lw does not apply"), ('["z"]', "each entry")):
         path.write_text(f'name = "s"\nshapes = {bad}\ngammas = [2.0]\n')
         with pytest.raises(InputError, match=match):

@@ -13,21 +13,8 @@ from dem.geometry import (
     u_particle,
     union_volume_and_centroid,
 )
-from dem.mc.reference import segment_distance
 
-
-def mc_volume_and_centroid(shape, n, rng):
-    """Independent Monte Carlo integration of the union (points in a box)."""
-    pts = shape.segments.reshape(-1, 3)
-    lo, hi = pts.min(0) - shape.D / 2, pts.max(0) + shape.D / 2
-    x = lo + (hi - lo) * rng.random((n, 3))
-    dmin = np.full(n, np.inf)
-    for a, b in shape.segments:
-        dmin = np.minimum(dmin, segment_distance(np.broadcast_to(a, x.shape), np.broadcast_to(b, x.shape), x, x))
-    inside = dmin < shape.D / 2
-    box = np.prod(hi - lo)
-    p = inside.mean()
-    return box * p, box * math.sqrt(p * (1 - p) / n), x[inside].mean(axis=0)
+from geometry_refs import mc_volume_and_centroid
 
 
 def test_rod_volume_is_the_spherocylinder_closed_form():

@@ -63,10 +63,16 @@ def test_every_parameter_rejects_values_outside_its_range(p):
 @pytest.mark.parametrize("p", [p for p in PARAMS if p.kind is not str and p.name not in ("lw", "seed")],
                          ids=lambda p: p.name)
 def test_every_parameter_accepts_the_value_the_table_allows(p):
-    """Each range's inner side is allowed (cross-checks aside): the table and the checks agree."""
+    """Each range's inner side is allowed (the complement of out_of_range: a closed end itself,
+    an open end's nearest inner value), and the default goes through parse_overrides to its place."""
     lo, hi = (float(x) for x in p.range[1:-1].split(","))
+    step = 1 if p.kind is int else 1e-9 * max(1.0, abs(lo), abs(hi) if math.isfinite(hi) else 0.0)
+    inside = ([lo if p.range[0] == "[" else lo + step] if math.isfinite(lo) else []) + \
+             ([hi if p.range[-1] == "]" else hi - step] if math.isfinite(hi) else [])
+    assert inside, p.name
+    for value in inside:
+        assert p.parse(value) == value and p.parse(repr(value)) == value
     default = getattr(column_spec(0.4).material if p.material else column_spec(0.4), p.name)
-    assert p.contains(default)
     assert parse_overrides([f"{p.name}={default!r}"]) == ({"material": {p.name: default}} if p.material
                                                             else {p.name: default})
 
@@ -92,7 +98,10 @@ def test_the_docs_table_is_the_generated_one():
 
 
 def run_main(argv, capsys):
-    code = main(argv)
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own errors: one line, exit 2
+        code = exc.code
     err = capsys.readouterr().err
     return code, err
 
@@ -118,6 +127,8 @@ def test_bad_settings_stop_the_command_before_anything_is_written(setting, name,
     (["--gamma", "2", "--collapse-set", "youngs=1e8"], "youngs cannot differ"),
     (["--gamma", "2", "--collapse-set", "f=0"], "f must be in (1, 1000] Hz"),
     (["--gamma", "2", "--collapse-set", "tangential=sticky"], "tangential must be one of"),
+    (["--gamma", "2", "--collapse-set", "plate_half_width=0.03"], "plate_half_width must be >= the preparation's"),
+    (["--gamma", "2", "--timeout", "-1"], "timeout must be"), (["--gamma", "2", "--timeout", "nan"], "timeout must be"),
 ])
 def test_bad_collapse_arguments_write_nothing(args, needle, tmp_path, capsys):
     code, err = run_main(["column", "collapse", "--lw", "0.4", *args, "--root", str(tmp_path / "runs")], capsys)

@@ -167,8 +167,11 @@ def test_timeouts_and_errors_are_reported_as_before_with_a_bar(tmp_path):
 def test_a_failing_bar_never_stops_the_run(tmp_path):
     from dem.liggghts.runner import execute
 
+    calls = []
+
     class Broken(RunProgress):
         def feed(self, text):
+            calls.append(text)
             raise RuntimeError("a bug in the bar")
 
     exe = fake_binary(tmp_path / "bin", steps=600)
@@ -177,3 +180,4 @@ def test_a_failing_bar_never_stops_the_run(tmp_path):
     (run / "x.in").write_text("# a deck\n")
     execute(run, "x.in", exe, progress=Broken(StepPlan(0, 600), disable=True))
     assert "Loop time" in (run / "stdout.txt").read_text()
+    assert len(calls) == 1  # the bar was fed, failed, and was not fed again

@@ -93,9 +93,7 @@ def test_before_and_after_share_one_side_camera_with_the_plate_and_a_scale_bar(t
     for im in images:  # every sphere inside the frame: the side columns are background
         assert np.all(im[60:plates[0].min(), :3] > 0.98) and np.all(im[60:plates[0].min(), -3:] > 0.98)
     img = images[0]
-    grey = np.all(np.abs(img - PLATE_COLOUR) < 0.02, axis=2)
-    rows = np.flatnonzero(grey.mean(axis=1) > 0.5)
-    assert len(rows) > 0  # the plate: a grey band across the image
+    rows = plates[0]  # the plate: a grey band across the image
     black = img.max(axis=2) < 0.15
     bar_rows = np.flatnonzero(black.sum(axis=1) > 20)
     bar_rows = bar_rows[bar_rows > 60]  # not the title
@@ -105,4 +103,7 @@ def test_before_and_after_share_one_side_camera_with_the_plate_and_a_scale_bar(t
     edges = np.flatnonzero(np.diff(np.r_[0, row, 0]))
     longest = max(b - a for a, b in zip(edges[::2], edges[1::2]))
     length = longest * 2 * view["half_width"] / 800
-    assert length / w == pytest.approx(round(length / w * 2) / 2, abs=0.05)  # 0.5, 1, 2, ... w
+    # the longest 1, 2 or 5 x 10^k w that fits in a third of the view (1 pixel of rounding each end)
+    span = 2 * view["half_width"] / 3 / w
+    n = max(m * 10.0 ** k for k in range(-2, 4) for m in (1, 2, 5) if m * 10.0 ** k <= span)
+    assert length == pytest.approx(n * w, abs=2 * 2 * view["half_width"] / 800)

@@ -40,19 +40,7 @@ from dem.mc import reference as ref
 from dem.mc.kernels import quat_to_matrix, segment_crosses_polygon
 from dem.study import pack_study
 
-
-def mc_volume_and_centroid(shape, n, rng):
-    """Independent Monte Carlo integration of the union (points in a box)."""
-    pts = shape.segments.reshape(-1, 3)
-    lo, hi = pts.min(0) - shape.D / 2, pts.max(0) + shape.D / 2
-    x = lo + (hi - lo) * rng.random((n, 3))
-    dmin = np.full(n, np.inf)
-    for a, b in shape.segments:
-        dmin = np.minimum(dmin, ref.segment_distance(np.broadcast_to(a, x.shape), np.broadcast_to(b, x.shape), x, x))
-    inside = dmin < shape.D / 2
-    box = np.prod(hi - lo)
-    p = inside.mean()
-    return box * p, box * math.sqrt(p * (1 - p) / n), x[inside].mean(axis=0)
+from geometry_refs import mc_volume_and_centroid
 
 
 def random_polyline(rng, n_vertices):
@@ -418,7 +406,7 @@ CMD = [sys.executable, "-m", "dem.cli", "mc", "excluded-volume", "--samples", "1
     (["--shape", "polyline", "--vertices", "0,0,0;1,0,0;1,1,0;1,1,1"], "not planar"),
     (["--shape", "bent", "--lw", "0.4", "--angle", "180"], "angle"),
     (["--shape", "bent", "--lw", "0.4", "--angle", "0"], "angle"),
-    (["--shape", "z"], "--lw"),
+    (["--shape", "z"], "lw is required"),
 ])
 def test_bad_shape_input_on_the_command_line_is_one_line_and_exit_2(args, name):
     out = subprocess.run(CMD + args, capture_output=True, text=True, timeout=300)

@@ -7,7 +7,8 @@ import pytest
 from dem.errors import InputError
 from dem.liggghts import deck
 from dem.liggghts.protocol import column_spec
-from dem.store import collapse_dir, collapse_params, param_hash, prepare_dir, prepare_params
+from dem.liggghts.rundirs import collapse_dir, collapse_params, prepare_dir, prepare_params
+from dem.store import param_hash
 
 import fake_liggghts
 

@@ -13,13 +13,15 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import checks
 from ..errors import InputError
-from ..liggghts.protocol import GAMMA_RANGE, collapse_overrides, column_spec, parse_overrides
-from ..store import collapse_dir, prepare_dir
+from ..liggghts.protocol import (check_gamma, check_tube_removal, collapse_overrides, column_spec, parse_overrides,
+                                 with_collapse_overrides)
+from ..liggghts.rundirs import collapse_dir, prepare_dir
 
 SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "t_collapse_at",
              "tube_removal", "overrides", "collapse_overrides", "store"}
-TUBE_REMOVALS = ("instant", "lift")
+MAX_SHAPES = 10_000  # entries a {start, stop, step} range may expand to
 
 
 @dataclass
@@ -47,8 +49,10 @@ class CampaignSpec:
             data = tomllib.loads(path.read_text())
         except FileNotFoundError:
             raise InputError(f"campaign spec {path}: no such file") from None
-        except tomllib.TOMLDecodeError as exc:
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise InputError(f"campaign spec {path}: not valid TOML ({exc})") from None
+        except OSError as exc:
+            raise InputError(f"campaign spec {path}: cannot be read ({exc.strerror or exc})") from None
         unknown = set(data) - SPEC_KEYS
         if unknown:
             raise InputError(f"campaign spec {path}: unknown keys {sorted(unknown)}; allowed {sorted(SPEC_KEYS)}")
@@ -57,13 +61,14 @@ class CampaignSpec:
                 raise InputError(f"campaign spec {path}: {key} is required")
         shapes = data["shapes"]
         if isinstance(shapes, dict):
-            try:
-                start, stop, step = float(shapes["start"]), float(shapes["stop"]), float(shapes["step"])
-            except (KeyError, TypeError, ValueError):
-                raise InputError("shapes must be a list or {start, stop, step}") from None
-            if not step > 0:
-                raise InputError(f"shapes.step must be > 0, got {step:g}")
-            shapes = [round(start + k * step, 10) for k in range(int(math.floor((stop - start) / step + 1e-9)) + 1)]
+            if set(shapes) != {"start", "stop", "step"}:
+                raise InputError(f"shapes must be a list or {{start, stop, step}}, got {shapes!r}")
+            start, stop = (checks.finite(f"shapes.{k}", shapes[k]) for k in ("start", "stop"))
+            step = checks.positive("shapes.step", shapes["step"])
+            n = math.floor((stop - start) / step + 1e-9) + 1
+            if not 1 <= n <= MAX_SHAPES:
+                raise InputError(f"shapes: {{start, stop, step}} must give 1 to {MAX_SHAPES} values, got {n}")
+            shapes = [round(start + k * step, 10) for k in range(n)]
         data = {**data, "shapes": shapes}
         shapes = data["shapes"]
         if not isinstance(shapes, list):
@@ -87,10 +92,8 @@ class CampaignSpec:
             raise InputError("shapes and gammas must not be empty")
         if self.replicas < 1:
             raise InputError(f"replicas must be >= 1, got {self.replicas}")
-        lo, hi = GAMMA_RANGE
         for g in self.gammas:
-            if not (math.isfinite(g) and lo < g <= hi):
-                raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {g:g}")
+            check_gamma(g)
         if self.t_collapse is not None and not (math.isfinite(self.t_collapse) and self.t_collapse > 0):
             raise InputError(f"t_collapse must be > 0 s, got {self.t_collapse!r}")
         for g, t in self.t_collapse_at.items():
@@ -98,30 +101,26 @@ class CampaignSpec:
                 raise InputError(f"t_collapse_at names gamma {g:g}, which is not in gammas {self.gammas}")
             if not (math.isfinite(t) and t > 0):
                 raise InputError(f"t_collapse_at[{g:g}] must be > 0 s, got {t!r}")
-        if self.tube_removal not in TUBE_REMOVALS:
-            raise InputError(f"tube_removal must be one of {', '.join(TUBE_REMOVALS)}, got {self.tube_removal!r}")
+        check_tube_removal(self.tube_removal)
+        collapse_set = self.collapse_set()
         for lw, shape in self.particles():  # validates lw, the shapes, f, preset and every override
-            self.column(lw, 0, shape)
-        self.collapse_set()
+            with_collapse_overrides(self.column(lw, 0, shape), collapse_set)
 
     def particles(self) -> list[tuple[float, dict]]:
         """``(lw, shape)`` of each entry of ``shapes``: a number is a u at that l/w ({});
         a table gives its family (``shape``, with ``angle``, ``arc_angle``, ``arc_segments``,
         ``vertices`` as it needs) and its ``lw`` (0 for a polyline, which fixes its own)."""
+        from ..geometry import family_lw
         from ..liggghts.protocol import PARAM, normal_shape
 
         out = []
         for entry in self.shapes:
             if isinstance(entry, dict):
                 rest = {k: v for k, v in entry.items() if k != "lw"}
-                if rest.get("shape") == "polyline":
-                    if "lw" in entry:
-                        raise InputError("shapes: lw does not apply to a polyline (its vertices fix it)")
-                    lw = 0.0
-                else:
-                    if "lw" not in entry:
-                        raise InputError(f"shapes: {entry!r} needs an lw")
-                    lw = entry["lw"]
+                try:
+                    lw = family_lw(rest.get("shape"), entry.get("lw"))
+                except InputError as exc:
+                    raise InputError(f"shapes: {entry!r}: {exc}") from None
                 out.append((PARAM["lw"].parse(lw), normal_shape(rest)))
             elif isinstance(entry, (int, float)) and not isinstance(entry, bool):
                 out.append((float(entry), {}))
@@ -175,7 +174,8 @@ def _typed(data: dict, key: str, kind, default=None):
     if value is None:
         return None
     ok = {float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
-          int: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and v == int(v),
+          int: lambda v: isinstance(v, int) and not isinstance(v, bool)
+          or isinstance(v, float) and v.is_integer(),
           str: lambda v: isinstance(v, str), dict: lambda v: isinstance(v, dict),
           list: lambda v: isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
                                                       for x in v)}[kind](value)

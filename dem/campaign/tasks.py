@@ -38,15 +38,12 @@ def prepare_task(spec_json: str, root: str) -> dict:
     """Prepare one column (runs on a worker).  Failures of any kind are records:
     ``status`` is done, failed (with ``error``) or elsewhere (another driver runs it)."""
     from ..liggghts import column
-    from ..store import prepare_params, prepare_prefix
 
     run = None
     try:
-        spec = make_spec(spec_json)
-        params = prepare_params(spec)
-        run = RunDir.at(root, prepare_prefix(spec), params)
-        run.ensure(params)
-        status, error = run.run(lambda: column.prepare(spec, root))
+        stage = column.Preparation(make_spec(spec_json), root)
+        run = stage.run_dir()
+        status, error = run.run(lambda: stage.run(run))
     except Exception as exc:  # before the run could start: a bad spec or record
         status, error = "failed", _failed(run, exc)
     return {"status": status, "run_dir": None if run is None else str(run.path), "error": error,
@@ -59,7 +56,6 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_remov
     (``prep``: the preparation's record; ``collapse_set``: the collapse's own settings).  A preparation run elsewhere is waited for, and its
     result used."""
     from ..liggghts import column
-    from ..store import collapse_params, collapse_prefix
 
     rec = {"gamma": gamma, "prep_dir": prep["run_dir"], "run_dir": None}
     run = None
@@ -73,13 +69,10 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_remov
                         + (f": {failed['error']}" if failed.get("error") else "")}
         elif prep["status"] != "done":
             return {**rec, "status": "failed", "error": f"preparation failed: {prep['error']}"}
-        spec = make_spec(prep["spec"])
-        t_c = spec.t_collapse if t_collapse is None else t_collapse
-        params = collapse_params(prep_run.name, gamma, t_c, tube_removal=tube_removal, collapse_set=collapse_set)
-        run = RunDir.at(prep_run.path, collapse_prefix(gamma), params)
-        run.ensure(params)
-        status, error = run.run(lambda: column.collapse(prep_run.path, spec, gamma, t_c, tube_removal=tube_removal,
-                                                        collapse_set=collapse_set))
+        stage = column.Collapse(prep_run.path, make_spec(prep["spec"]), gamma, t_collapse,
+                                tube_removal=tube_removal, collapse_set=collapse_set)
+        run = stage.run_dir()
+        status, error = run.run(lambda: stage.run(run))
     except Exception as exc:
         status, error = "failed", _failed(run, exc)
     return {**rec, "status": status, "error": error, "run_dir": None if run is None else str(run.path)}

@@ -23,15 +23,16 @@ from postprocess.vtk import mesh_part, write_pvd
 
 from .. import __version__, io
 from ..errors import InputError
-from ..store import RunDir, collapse_params, collapse_prefix, prepare_params, prepare_prefix
+from ..store import RunDir
+from .rundirs import collapse_params, collapse_prefix, prepare_params, prepare_prefix
 from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
 from .poses import column_entanglement, fit_poses
 from .progress import RunProgress, StepPlan
-from .protocol import (G, GAMMA_RANGE, LIFT_SPEED, ColumnSpec, collapse_overrides, spec_of_record,
-                       with_collapse_overrides)
-from .runner import LiggghtsOutputError, binary_version, execute, resolve_binary
+from .protocol import (G, LIFT_SPEED, ColumnSpec, check_gamma, check_plate, check_tube_removal,
+                       collapse_overrides, spec_of_record, with_collapse_overrides)
+from .runner import LiggghtsOutputError, binary_version, check_limits, execute, resolve_binary
 
 PREP_DECK = "prepare.in"
 COLLAPSE_DECK = "collapse.in"
@@ -197,6 +198,7 @@ class Stage:
 
     def __init__(self, spec: ColumnSpec, binary: str | None = None, template_dir: str | None = None,
                  timeout: float | None = None, mpi_procs: int = 1, progress=False):
+        check_limits(timeout, mpi_procs)
         self.spec = spec
         self.binary = binary
         self.template_dir = template_dir
@@ -235,11 +237,19 @@ class Stage:
     def render(self, run: RunDir, ctx: dict) -> None:
         io.write_text(run.path / self.deck, render(self.template, ctx, self.template_dir, run=str(run.path)))
 
-    def run(self) -> dict:
-        """The stage's result record: a finished run's as it stands, else the run's."""
+    def run_dir(self) -> RunDir:
+        """The stage's run directory, created (or found) with its params.json, after the checks of
+        its arguments: the one place a run's identity is computed (a campaign task locks this
+        directory, then calls :meth:`run` with it)."""
         self.check()
+        return RunDir.init(*self.location())
+
+    def run(self, run: RunDir | None = None) -> dict:
+        """The stage's result record: a finished run's as it stands, else the run's (``run``: the
+        directory :meth:`run_dir` gave, if the caller has it)."""
+        if run is None:
+            run = self.run_dir()
         self.exe = resolve_binary(self.binary)
-        run = RunDir.init(*self.location())
         done = run.result(*self.required)
         if done is not None:
             return done
@@ -436,14 +446,11 @@ class Collapse(Stage):
         self.prep: dict | None = None
 
     def check(self) -> None:
-        lo, hi = GAMMA_RANGE
-        gamma, t_collapse = self.gamma, self.t_collapse
-        if not (isinstance(gamma, (int, float)) and math.isfinite(gamma) and lo < gamma <= hi):
-            raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {gamma!r}")
+        check_gamma(self.gamma)
+        t_collapse = self.t_collapse
         if not (math.isfinite(t_collapse) and t_collapse > 0):
             raise InputError(f"t_collapse must be > 0 s, got {t_collapse!r}")
-        if self.tube_removal not in TUBE_REMOVALS:
-            raise InputError(f"tube_removal must be one of {', '.join(TUBE_REMOVALS)}, got {self.tube_removal!r}")
+        check_tube_removal(self.tube_removal)
         self.collapse_set = collapse_overrides(self.collapse_set)
         self.spec = with_collapse_overrides(self.spec, self.collapse_set)
         self.windows = _contact_windows(self.spec, self.contacts, t_collapse)
@@ -454,9 +461,7 @@ class Collapse(Stage):
         if self.prep is None:
             raise InputError(f"{self.prep_dir}: not a finished preparation (no result.json)")
         self.prep_spec = spec_of_record(RunDir(self.prep_dir).params()["spec"])
-        if self.spec.plate_half_width < self.prep_spec.plate_half_width:
-            raise InputError(f"plate_half_width must be >= the preparation's {self.prep_spec.plate_half_width:g} m "
-                             f"(the domain only grows), got {self.spec.plate_half_width:g}")
+        check_plate(self.prep_spec, self.spec)  # against the preparation as recorded
         params = collapse_params(self.prep_dir.name, self.gamma, self.t_collapse, self.dump_periods,
                                  self.tube_removal, self.contacts, template_dir=self.template_dir,
                                  collapse_set=self.collapse_set)
@@ -473,7 +478,7 @@ class Collapse(Stage):
                 shutil.rmtree(run_dir / "contacts")
             (run_dir / "contacts").mkdir()
         for name in ("clump.txt", "plate.stl", "tube.stl"):
-            shutil.copyfile(prep_dir / name, run_dir / name)
+            io.write_with(run_dir / name, lambda tmp, src=prep_dir / name: shutil.copyfile(src, tmp))
         prep_spec = self.prep_spec  # location() refused a plate narrower than the preparation's
         wider = spec.plate_half_width != prep_spec.plate_half_width
         if wider:  # a plate of the collapse's own, in a domain grown to hold it
@@ -533,9 +538,6 @@ def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None 
     return Collapse(prep_dir, spec, gamma, t_collapse, dump_periods, tube_removal, contacts, collapse_set,
                     binary=binary, template_dir=template_dir, timeout=timeout, mpi_procs=mpi_procs,
                     progress=progress).run()
-
-
-TUBE_REMOVALS = ("instant", "lift", "kept")
 
 
 def _contact_windows(spec: ColumnSpec, contacts: dict | None, t_collapse: float) -> list:

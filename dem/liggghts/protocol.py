@@ -24,6 +24,8 @@ LIFT_SPEED = 0.05
 
 #: Allowed ranges of the vibration parameters.
 GAMMA_RANGE = (0.0, 10.0)
+#: How a collapse removes the tube: at once, lifted at LIFT_SPEED, or kept (the shaking in the tube goes on)
+TUBE_REMOVALS = ("instant", "lift", "kept")
 FREQ_RANGE = (1.0, 1000.0)
 
 
@@ -395,7 +397,31 @@ def with_collapse_overrides(spec: ColumnSpec, items) -> ColumnSpec:
     column = {k: v for k, v in flat.items() if not PARAM[k].material}
     out = replace(spec, **column, material=replace(spec.material, **material))
     out.validate()
+    check_plate(spec, out)
     return out
+
+
+def check_gamma(gamma) -> float:
+    """A collapse's Gamma (peak plate acceleration over g) as a float in GAMMA_RANGE, or an InputError."""
+    lo, hi = GAMMA_RANGE
+    if not (isinstance(gamma, (int, float)) and not isinstance(gamma, bool) and math.isfinite(gamma)
+            and lo < gamma <= hi):
+        raise InputError(f"gamma must be in ({lo:g}, {hi:g}], got {gamma!r}")
+    return float(gamma)
+
+
+def check_tube_removal(value) -> str:
+    """A collapse's tube removal, one of TUBE_REMOVALS, or an InputError."""
+    if value not in TUBE_REMOVALS:
+        raise InputError(f"tube_removal must be one of {', '.join(TUBE_REMOVALS)}, got {value!r}")
+    return value
+
+
+def check_plate(prep: ColumnSpec, collapse: ColumnSpec) -> None:
+    """A collapse's plate may be wider than its preparation's, never narrower (the domain only grows)."""
+    if collapse.plate_half_width < prep.plate_half_width:
+        raise InputError(f"plate_half_width must be >= the preparation's {prep.plate_half_width:g} m "
+                         f"(the domain only grows), got {collapse.plate_half_width:g}")
 
 
 def normal_shape(shape: dict | None) -> dict:
@@ -418,7 +444,10 @@ def normal_shape(shape: dict | None) -> dict:
         if key in spec:
             spec[key] = float(_shape_number(key, spec[key]))
     if "arc_segments" in spec:
-        spec["arc_segments"] = int(_shape_number("arc_segments", spec["arc_segments"]))
+        segments = _shape_number("arc_segments", spec["arc_segments"])
+        if not segments.is_integer():
+            raise InputError(f"arc_segments must be a whole number of segments, got {spec['arc_segments']!r}")
+        spec["arc_segments"] = int(segments)
     if "vertices" in spec:
         spec["vertices"] = [[float(x) for x in v] for v in spec["vertices"]]
     return spec

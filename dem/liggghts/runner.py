@@ -9,6 +9,7 @@ error line.
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -57,20 +58,30 @@ def binary_version(binary: str) -> str:
     return m.group(1) if m else out.stdout.splitlines()[0] if out.stdout else "unknown"
 
 
+def check_limits(timeout: float | None, mpi_procs: int) -> None:
+    """A run's wall-clock limit (None, or a finite number of seconds > 0) and its number of MPI
+    processes (an integer in [1, 4 x the cores]); an InputError names the one that is wrong."""
+    from ..errors import InputError
+
+    if timeout is not None and not (isinstance(timeout, (int, float)) and not isinstance(timeout, bool)
+                                    and math.isfinite(timeout) and timeout > 0):
+        raise InputError(f"timeout must be a finite number of seconds > 0, got {timeout!r}")
+    most = (os.cpu_count() or 1) * 4
+    if not (isinstance(mpi_procs, int) and not isinstance(mpi_procs, bool) and 1 <= mpi_procs <= most):
+        raise InputError(f"mpi_procs must be an integer in [1, {most}], got {mpi_procs!r}")
+
+
 def execute(run_dir: Path, deck: str, binary: str | None = None, timeout: float | None = None,
             log: str = "log.liggghts", mpi_procs: int = 1, progress=None) -> None:
     """Run ``deck`` in ``run_dir``; raise :class:`LiggghtsRunError` on failure.  ``mpi_procs`` > 1
     runs it under ``mpirun -np mpi_procs`` ($DEM_MPIRUN, else mpirun on PATH).  ``progress``: a
     :class:`~dem.liggghts.progress.RunProgress` fed with the run's screen output as it grows
     (None: quiet, as in campaigns)."""
-    from ..errors import InputError
-
+    check_limits(timeout, mpi_procs)
     exe = resolve_binary(binary)
     run_dir = Path(run_dir)
     args = [exe, "-in", deck, "-log", log, "-echo", "none"]
     env = None
-    if not (isinstance(mpi_procs, int) and 1 <= mpi_procs <= (os.cpu_count() or 1) * 4):
-        raise InputError(f"mpi_procs must be an integer in [1, {(os.cpu_count() or 1) * 4}], got {mpi_procs!r}")
     if mpi_procs > 1:
         mpirun = shutil.which(os.environ.get("DEM_MPIRUN", "mpirun"))
         if mpirun is None:

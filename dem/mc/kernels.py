@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import checks
+
 _U11 = np.uint64(11)
 _INV53 = 1.0 / 9007199254740992.0  # 2**-53
 
@@ -19,7 +21,7 @@ def seed_state(seed: int, *key: int) -> np.ndarray:
 
     Uses NumPy's SeedSequence, so distinct keys give independent streams.
     """
-    ss = np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
+    ss = np.random.SeedSequence(checks.seed(seed), spawn_key=tuple(int(k) for k in key))
     state = ss.generate_state(4, dtype=np.uint64)
     if not state.any():  # the all-zero state is the one forbidden state
         state[0] = np.uint64(0x9E3779B97F4A7C15)

@@ -1,0 +1,45 @@
+"""Arguments shared by the ``dem`` subcommands (``mc``, ``column``): argparse types whose errors
+name the allowed range, and the options of a particle family."""
+from __future__ import annotations
+
+import argparse
+
+
+def integer(minimum: int):
+    """An argparse type: an integer >= ``minimum`` (the error names the range; argparse names the option)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
+SEED = integer(0)
+COUNT = integer(1)
+
+
+def add_family(p, polyline: bool) -> None:
+    """The options of a particle family (--shape and its parameters); ``polyline``: offer --vertices."""
+    from .geometry import ARC_SEGMENTS, SHAPES
+
+    g = p.add_argument_group("shape (default: the paper's u)")
+    choices = SHAPES if polyline else tuple(s for s in SHAPES if s != "polyline")
+    g.add_argument("--shape", choices=choices, default="u",
+                   help="u (default); z (arms on opposite sides); bent (arms at --angle to the backbone); "
+                        "c (an arc of --arc-segments segments subtending --arc-angle, of the u's rod length "
+                        "W (1 + 2 l/w))" + ("; polyline (--vertices)" if polyline else ""))
+    g.add_argument("--angle", type=float, default=None,
+                   help="bent: angle between each arm and the backbone, degrees in (0, 180); 90 is the u")
+    g.add_argument("--arc-angle", type=float, default=None,
+                   help="c: the angle the arc subtends at its centre (the opening angle), degrees in (0, 360); "
+                        "180 is a half circle")
+    g.add_argument("--arc-segments", type=int, default=None,
+                   help=f"c: number of straight segments of the arc (default {ARC_SEGMENTS})")
+    if polyline:
+        g.add_argument("--vertices", default=None,
+                       help='polyline: its vertices in units of D, "x,y;x,y;..." (or x,y,z triples in one plane)')
