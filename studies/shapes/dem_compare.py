@@ -8,7 +8,8 @@ DEM member is looked up there at its own parameter (the u at l/w 0.4 is the bent
 Writes into DIR:
 
 - compare.csv: per family, the DEM column (fills, bodies, phi_f, <N>_DEM after the preparation; t50,
-  tau, beta and floor at each Gamma, mean and sd over fills) beside the random contact model's rho_ent
+  tau, beta and floor at each Gamma, mean and sd over fills; the difference of <N>_DEM and of each t50
+  from the u's with Welch's 95 % interval and p) beside the random contact model's rho_ent
   and <N> of the as-poured packing, each also as a ratio to the u, and the rank of each family by each
   measure (1 = the best entangler: the largest rho_ent, <N> or t50);
 - compare.png: t50 at each Gamma and <N>_DEM against the Monte Carlo rho_ent, one point per fill.
@@ -62,9 +63,34 @@ def mc_members(collapses: pd.DataFrame, mc_dir: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def samples(grp: pd.DataFrame) -> dict:
+    """A family's per-run values of each DEM measure: ``N_dem`` per fill, ``t50_G<g>`` per collapse."""
+    out = {"N_dem": grp.drop_duplicates("replica").N_mean_dem.to_numpy()}
+    for g, at in grp.groupby("gamma"):
+        out[f"t50_G{g:g}"] = at.t50.to_numpy()
+    return out
+
+
+def welch(a: np.ndarray, b: np.ndarray) -> dict:
+    """Mean of ``a`` minus mean of ``b`` with Welch's 95 % interval and two-sided p (unequal variances;
+    NaN with fewer than 2 values on a side)."""
+    if len(a) < 2 or len(b) < 2:
+        return {"diff": float(np.mean(a) - np.mean(b)) if len(a) and len(b) else np.nan,
+                "lo": np.nan, "hi": np.nan, "p": np.nan}
+    from scipy import stats
+
+    res = stats.ttest_ind(a, b, equal_var=False)
+    ci = res.confidence_interval(0.95)
+    return {"diff": float(np.mean(a) - np.mean(b)), "lo": float(ci.low), "hi": float(ci.high),
+            "p": float(res.pvalue)}
+
+
 def compare(collapses: pd.DataFrame, mc: pd.DataFrame) -> pd.DataFrame:
-    """Per family (``collapses`` with its ``family`` column): the DEM column beside ``mc``'s members."""
+    """Per family (``collapses`` with its ``family`` column): the DEM column beside ``mc``'s members,
+    and each DEM measure's difference from the u's (``<measure>_minus_u``, Welch 95 % interval ``_lo``,
+    ``_hi`` and ``_p``)."""
     rows = []
+    u_samples = samples(collapses[collapses.family == "u"]) if (collapses.family == "u").any() else {}
     for fam, grp in collapses.groupby("family"):
         fills = grp.drop_duplicates("replica")
         row = {"family": fam, "dem_shape": grp["shape"].iloc[0], "lw": float(grp.lw.iloc[0]),
@@ -78,6 +104,12 @@ def compare(collapses: pd.DataFrame, mc: pd.DataFrame) -> pd.DataFrame:
                         f"tau_median_{key}": at.tau.median(), f"beta_median_{key}": at.beta.median(),
                         f"floor_median_{key}": at.floor.median(), f"collapsed_{key}": int(at.collapsed.sum()),
                         f"runs_{key}": len(at)})
+        if fam != "u":
+            for key, values in samples(grp).items():
+                if key in u_samples:
+                    w = welch(values, u_samples[key])
+                    row.update({f"{key}_minus_u": w["diff"], f"{key}_minus_u_lo": w["lo"],
+                                f"{key}_minus_u_hi": w["hi"], f"{key}_minus_u_p": w["p"]})
         m = mc[mc.family == fam]
         if len(m):
             row.update(m.iloc[0].drop("family").to_dict())
