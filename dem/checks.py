@@ -4,16 +4,21 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 
 from .errors import InputError
 
 
-def finite(name: str, value) -> float:
-    """``value`` as a finite float."""
+def _number(name: str, value) -> float:
     try:
-        v = float(value)
+        return float(value)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a number, got {value!r}") from None
+
+
+def finite(name: str, value) -> float:
+    """``value`` as a finite float."""
+    v = _number(name, value)
     if not math.isfinite(v):
         raise InputError(f"{name} must be a finite number, got {value!r}")
     return v
@@ -21,10 +26,7 @@ def finite(name: str, value) -> float:
 
 def positive(name: str, value, allow_zero: bool = False) -> float:
     """``value`` as a finite float > 0 (>= 0 with ``allow_zero``)."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
+    v = _number(name, value)
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
         raise InputError(f"{name} must be a finite number {bound}, got {value!r}")
@@ -46,7 +48,5 @@ def seed(value) -> int:
 def jobs(value) -> int:
     """A number of worker processes: ``None`` means one per core, else an int >= 1."""
     if value is None:
-        import os
-
         return os.cpu_count() or 1
     return count("jobs", value)

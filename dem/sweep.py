@@ -67,10 +67,8 @@ class SweepSpec:
     def validate(self) -> None:
         for lw in self.lws:
             family_shape(lw, self.D, self.W, self.shape)  # raises InputError with the parameter's name
-        if self.replicas < 1:
-            raise InputError(f"replicas must be an integer >= 1, got {self.replicas}")
-        if self.samples < 1:
-            raise InputError(f"samples must be an integer >= 1, got {self.samples}")
+        checks.count("replicas", self.replicas)
+        checks.count("samples", self.samples)
         checks.seed(self.seed)
 
 

@@ -36,11 +36,11 @@ list and ``sbatch`` all use:
 """
 from __future__ import annotations
 
+from ..liggghts.protocol import TUBE_REMOVALS
 from ..store import HEARTBEAT, LOCK, STALE_AFTER, RunDir, error_message
 from .driver import campaign_status, format_status, run_campaign
 from .report import collect_results, compare_campaigns, write_report
 from .slurm import run_task, sbatch_script, slurm_arrays, task_list
-from ..liggghts.protocol import TUBE_REMOVALS
 from .spec import SPEC_KEYS, CampaignSpec, Run, expand, preparations
 from .tasks import collapse_task, make_spec, prepare_task, run_here, spec_json
 

@@ -8,16 +8,10 @@ from ..store import RunDir, as_floats
 from .deck import deck_identity
 
 
-def _deck(template_dir) -> dict:
-    """The decks' part of a run's identity (see dem.liggghts.deck.deck_identity): {} for runs
-    rendered from the shipped templates at the first deck version, so their names stand."""
-    return deck_identity(template_dir)
-
-
 def prepare_params(spec, template_dir: str | None = None) -> dict:
     """Parameters that name a preparation run (``spec``: a ColumnSpec; ``template_dir``: the
     template override, else ``$DEM_TEMPLATES``)."""
-    return {"kind": "prepare", "spec": spec.normalised(), **_deck(template_dir)}
+    return {"kind": "prepare", "spec": spec.normalised(), **deck_identity(template_dir)}
 
 
 def prepare_prefix(spec) -> str:
@@ -43,7 +37,7 @@ def collapse_params(prep_name: str, gamma: float, t_collapse: float, dump_period
         params["contacts"] = contacts
     if collapse_set:
         params["set"] = as_floats(dict(sorted(collapse_set.items())))
-    params.update(_deck(template_dir))
+    params.update(deck_identity(template_dir))  # {} for the shipped templates: their names stand
     return params
 
 

@@ -19,7 +19,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from .. import io
-from ..errors import DemError
+from ..errors import DemError, InputError
 
 
 class LiggghtsError(DemError):
@@ -61,8 +61,6 @@ def binary_version(binary: str) -> str:
 def check_limits(timeout: float | None, mpi_procs: int) -> None:
     """A run's wall-clock limit (None, or a finite number of seconds > 0) and its number of MPI
     processes (an integer in [1, 4 x the cores]); an InputError names the one that is wrong."""
-    from ..errors import InputError
-
     if timeout is not None and not (isinstance(timeout, (int, float)) and not isinstance(timeout, bool)
                                     and math.isfinite(timeout) and timeout > 0):
         raise InputError(f"timeout must be a finite number of seconds > 0, got {timeout!r}")
