@@ -305,8 +305,14 @@ def collapse_series(run_dir):
     return series
 
 
-def load_collapse(run_dir, which: str = "phase"):
+def load_collapse(run_dir, which: str = "phase", t_record: float | None = None):
     """``(h, fit)``: :func:`collapse_series`, refitted with the current code (no LIGGGHTS);
-    ``which``: the series fitted (see :data:`SERIES`)."""
+    ``which``: the series fitted (see :data:`SERIES`); ``t_record`` (s of vibration): cut the
+    series there first, so that runs with records of different length are fitted on the same
+    window (``h`` is the cut series)."""
     series = collapse_series(run_dir)
+    if t_record is not None:
+        from dem.checks import positive
+
+        series = series[series.t <= positive("t_record", t_record) + 1e-9].reset_index(drop=True)
     return series, collapse_fit(series, which)

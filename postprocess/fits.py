@@ -32,6 +32,20 @@ class Estimate:
         }
 
 
+def welch_difference(a, b, level: float = 0.95) -> dict:
+    """Mean of ``a`` minus mean of ``b`` with Welch's interval at ``level`` and the two-sided p
+    (unequal variances, Welch-Satterthwaite degrees of freedom); ``lo``, ``hi`` and ``p`` are NaN
+    with fewer than 2 values on a side, or no spread on either."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 2 or len(b) < 2 or np.ptp(a) == np.ptp(b) == 0:
+        return {"diff": float(np.mean(a) - np.mean(b)) if len(a) and len(b) else float("nan"),
+                "lo": float("nan"), "hi": float("nan"), "p": float("nan")}
+    res = stats.ttest_ind(a, b, equal_var=False)
+    ci = res.confidence_interval(level)
+    return {"diff": float(np.mean(a) - np.mean(b)), "lo": float(ci.low), "hi": float(ci.high),
+            "p": float(res.pvalue)}
+
+
 def fit_proportional(x, y, level: float = 0.95) -> Estimate:
     """Fit y = k x through the origin by ordinary least squares.
 

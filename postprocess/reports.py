@@ -14,10 +14,11 @@ from dem import io
 from dem.errors import InputError
 
 
-def collapse_table(runs, campaign: str):
+def collapse_table(runs, campaign: str, t_record: float | None = None):
     """Tidy table, one row per finished collapse (pandas DataFrame).  ``runs``: dicts with
     ``lw``, ``replica``, ``gamma`` and ``run_dir`` of finished collapse runs; ``campaign``: their
-    campaign's name.
+    campaign's name; ``t_record`` (s of vibration): fit every record cut there (a common window
+    for campaigns whose records differ in length).
 
     The fit is recomputed from each run's ``h.csv`` with the current code (t
     from the start of the vibration), so a report never mixes fit versions.
@@ -31,7 +32,7 @@ def collapse_table(runs, campaign: str):
     rows = []
     for row in runs:
         res = io.read_json(Path(row["run_dir"]) / "result.json")
-        h, fit = load_collapse(row["run_dir"])
+        h, fit = load_collapse(row["run_dir"], t_record=t_record)
         censored = fit["t50"] is None
         rows.append({
             "campaign": campaign, "shape": row.get("shape", "u"), "lw": row["lw"], "replica": row["replica"],

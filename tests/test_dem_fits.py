@@ -129,6 +129,30 @@ def test_collapse_fit_fits_the_phase_sampled_series_unless_told_otherwise(rng):
         collapse_fit(h, "median")
 
 
+def test_a_cut_record_is_fitted_on_its_window_only(rng, tmp_path):
+    """load_collapse(t_record=T) fits h(t <= T): a record whose column stands for 10 s and then
+    falls gives a censored t50 when cut at 10 s, and the whole record's t50 when not cut."""
+    import json
+
+    import pandas as pd
+
+    from dem.errors import InputError
+    from postprocess.collapse import collapse_fit, load_collapse
+
+    t = np.linspace(0, 20, 801)
+    y = np.where(t < 10, 1.0 - 0.01 * t, 0.9 * stretched_exponential(t - 10, 2.0, 1.0)) + rng.normal(scale=0.003, size=t.size)
+    pd.DataFrame({"t": t, "h_phase_over_h0": y, "h_over_h0": y}).to_csv(tmp_path / "h.csv", index=False)
+    (tmp_path / "result.json").write_text(json.dumps({"f": 30.0}))
+    h_cut, cut = load_collapse(tmp_path, t_record=10.0)
+    h_all, whole = load_collapse(tmp_path)
+    assert h_cut.t.max() <= 10.0 and len(h_all) == 801
+    assert cut["t50"] is None and cut["t_record"] == pytest.approx(10.0, abs=0.03)
+    assert 10.5 < whole["t50"] < 12.0
+    assert cut["tau_fit"] == collapse_fit(h_all[h_all.t <= 10.0])["tau_fit"]
+    with pytest.raises(InputError, match="t_record must be a finite number > 0"):
+        load_collapse(tmp_path, t_record=0.0)
+
+
 def test_creep_rates_recover_known_rates_per_cycle_and_bound_an_unfinished_band():
     """A piecewise-linear h(t) with known slopes, sampled once per period at 30 Hz: the rate in each
     band is the slope per cycle; a band the record enters but does not leave is an upper bound."""

@@ -1,5 +1,8 @@
+import math
+
 import numpy as np
 import pytest
+from scipy import stats
 
 from dem.geometry import u_particle
 from dem.sweep import SweepSpec, aggregate
@@ -91,3 +94,19 @@ def test_the_measured_peak_has_no_interval_with_fewer_than_3_replicas(rng):
         assert (f["stderr"] is not None) == has_interval and (f["ci_low"] is not None) == has_interval
         if not has_interval:
             assert "no interval" in f["method"] and f["ci_high"] is None
+
+
+def test_welch_difference_interval_is_the_welch_satterthwaite_closed_form():
+    a, b = np.array([9.71, 8.90, 9.29]), np.array([8.40, 8.43, 8.35, 8.38])
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    df = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
+    half = stats.t.ppf(0.975, df) * math.sqrt(va + vb)
+    t = (a.mean() - b.mean()) / math.sqrt(va + vb)
+    w = fits.welch_difference(a, b)
+    assert w["diff"] == pytest.approx(a.mean() - b.mean(), rel=1e-12)
+    assert (w["lo"], w["hi"]) == pytest.approx((w["diff"] - half, w["diff"] + half), rel=1e-9)
+    assert w["p"] == pytest.approx(2 * stats.t.sf(abs(t), df), rel=1e-9)
+    one = fits.welch_difference(a[:1], b)  # one value on a side: a difference, no interval
+    assert one["diff"] == pytest.approx(a[0] - b.mean()) and math.isnan(one["lo"]) and math.isnan(one["p"])
+    flat = fits.welch_difference([0.7, 0.7], [0.7, 0.7, 0.7])  # no spread on either side: no interval
+    assert flat["diff"] == pytest.approx(0, abs=1e-12) and math.isnan(flat["lo"]) and math.isnan(flat["hi"]) and math.isnan(flat["p"])

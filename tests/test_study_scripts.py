@@ -1,37 +1,50 @@
-"""The study scripts' own statistics, against closed forms (the scripts are not a package: loaded by path)."""
+"""The study scripts' own helpers (the scripts are not a package: loaded by path)."""
 import importlib.util
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy import stats
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def load(relative):
-    spec = importlib.util.spec_from_file_location(Path(relative).stem, ROOT / relative)
+    """The script ``relative`` as a module; its directory goes on sys.path, as when it is run,
+    so that it can import its neighbours."""
+    path = ROOT / relative
+    if str(path.parent) not in sys.path:
+        sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location(path.stem, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-def test_welch_difference_interval_is_the_welch_satterthwaite_closed_form():
-    welch = load("studies/shapes/dem_compare.py").welch
-    a, b = np.array([9.71, 8.90, 9.29]), np.array([8.40, 8.43, 8.35, 8.38])
-    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
-    df = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
-    half = stats.t.ppf(0.975, df) * math.sqrt(va + vb)
-    t = (a.mean() - b.mean()) / math.sqrt(va + vb)
-    w = welch(a, b)
-    assert w["diff"] == pytest.approx(a.mean() - b.mean(), rel=1e-12)
-    assert (w["lo"], w["hi"]) == pytest.approx((w["diff"] - half, w["diff"] + half), rel=1e-9)
-    assert w["p"] == pytest.approx(2 * stats.t.sf(abs(t), df), rel=1e-9)
-    one = welch(a[:1], b)  # one value on a side: a difference, no interval
-    assert one["diff"] == pytest.approx(a[0] - b.mean()) and math.isnan(one["lo"]) and math.isnan(one["p"])
-
-
 def test_shape_labels_map_to_their_families():
     family = load("studies/shapes/dem_compare.py").family
     assert [family(x) for x in ("u", "c180k8", "bent105", "z")] == ["u", "c", "bent", "z"]
+
+
+def test_column_comparison_leaves_censored_t50_out_of_the_means_and_differences():
+    import pandas as pd
+
+    from postprocess.fits import welch_difference
+
+    columns = load("studies/fidelity2/columns.py")
+    rows = []
+    for column, t50s in (("big", [(2.0, False), (3.0, False), (10.0, True)]), ("small", [(1.0, False), (1.5, False)])):
+        for rep, (t50, censored) in enumerate(t50s):
+            rows.append({"column": column, "replica": rep, "gamma": 1.5, "t50": t50, "t50_censored": censored,
+                         "tau_fit": t50 / 2, "beta": 0.7, "floor": 0.3, "h_end_over_h0": 0.4 + 0.01 * rep})
+    rows.append({**rows[-1], "gamma": 3.0})  # the small column alone at a Gamma: not a row of the table
+    table = columns.summary(pd.DataFrame(rows), "big", "small")
+    assert list(table.gamma) == [1.5]
+    row = table.iloc[0]
+    assert row.big_t50_censored == 1 and row.big_t50_mean == pytest.approx(2.5) and row.small_t50_mean == pytest.approx(1.25)
+    w = welch_difference([2.0, 3.0], [1.0, 1.5])
+    assert (row.t50_diff, row.t50_diff_lo, row.t50_diff_hi) == pytest.approx((w["diff"], w["lo"], w["hi"]))
+    # tau is not censored with t50: all three big fills count
+    assert row.big_tau_fit_mean == pytest.approx(np.mean([1.0, 1.5, 5.0])) and row.big_fills == 3
+    assert math.isnan(row.beta_diff_p)  # identical betas: no spread, no p

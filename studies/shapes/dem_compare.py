@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from dem import io
+from postprocess.fits import welch_difference
 
 
 def family(label: str) -> str:
@@ -71,20 +72,6 @@ def samples(grp: pd.DataFrame) -> dict:
     return out
 
 
-def welch(a: np.ndarray, b: np.ndarray) -> dict:
-    """Mean of ``a`` minus mean of ``b`` with Welch's 95 % interval and two-sided p (unequal variances;
-    NaN with fewer than 2 values on a side)."""
-    if len(a) < 2 or len(b) < 2:
-        return {"diff": float(np.mean(a) - np.mean(b)) if len(a) and len(b) else np.nan,
-                "lo": np.nan, "hi": np.nan, "p": np.nan}
-    from scipy import stats
-
-    res = stats.ttest_ind(a, b, equal_var=False)
-    ci = res.confidence_interval(0.95)
-    return {"diff": float(np.mean(a) - np.mean(b)), "lo": float(ci.low), "hi": float(ci.high),
-            "p": float(res.pvalue)}
-
-
 def compare(collapses: pd.DataFrame, mc: pd.DataFrame) -> pd.DataFrame:
     """Per family (``collapses`` with its ``family`` column): the DEM column beside ``mc``'s members,
     and each DEM measure's difference from the u's (``<measure>_minus_u``, Welch 95 % interval ``_lo``,
@@ -107,7 +94,7 @@ def compare(collapses: pd.DataFrame, mc: pd.DataFrame) -> pd.DataFrame:
         if fam != "u":
             for key, values in samples(grp).items():
                 if key in u_samples:
-                    w = welch(values, u_samples[key])
+                    w = welch_difference(values, u_samples[key])
                     row.update({f"{key}_minus_u": w["diff"], f"{key}_minus_u_lo": w["lo"],
                                 f"{key}_minus_u_hi": w["hi"], f"{key}_minus_u_p": w["p"]})
         m = mc[mc.family == fam]
