@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 from .errors import InputError
@@ -96,7 +97,12 @@ def run(args) -> int:
             raise InputError(f"--scheduler {args.scheduler}: cannot connect ({exc})") from None
         cluster = None
     else:
+        import dask
+
         n = args.workers or os.cpu_count() or 1
+        # a worker that dies under a run (out of memory, killed) is not retried three times over
+        # hours of LIGGGHTS: once, then the run is a failed record and the campaign goes on
+        dask.config.set({"distributed.scheduler.allowed-failures": 1})
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
         client = Client(cluster)
     try:
@@ -107,4 +113,6 @@ def run(args) -> int:
             cluster.close()
     failed = [r for r in records if r["status"] == "failed"]
     print(format_status(campaign_status(spec, root)))
+    for r in failed:  # also those that could not be recorded in a run directory
+        print(f"failed: {r.get('run_dir') or 'a run'}: {r['error']}", file=sys.stderr)
     return 1 if failed else 0

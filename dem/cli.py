@@ -210,9 +210,32 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _terminate(signum, frame):
+    from .errors import Terminated
+
+    raise Terminated(f"terminated by signal {signum} (SIGTERM)")
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():  # SIGTERM unwinds a run as Ctrl-C does
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    else:
+        previous = None
+    try:
+        return _dispatch(args)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(args) -> int:
+    from .errors import Terminated
+
     try:
         if args.command == "campaign":
             from .campaign_cli import run as _run_campaign
@@ -231,6 +254,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("dem: interrupted; finished results are kept, rerun to resume", file=sys.stderr)
         return 130
+    except Terminated:
+        print("dem: terminated (SIGTERM); finished results are kept, rerun to resume", file=sys.stderr)
+        return 143
     except BrokenPipeError:  # output piped into a reader that stopped early (`| head`): not an error
         import os
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 from .cli_args import COUNT, add_family
@@ -9,6 +10,7 @@ from .errors import InputError
 
 RESULT_KEYS = ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
                "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir")
+
 
 def add_parser(sub) -> None:
     from .liggghts.protocol import TUBE_REMOVALS
@@ -99,6 +101,12 @@ def _lw_and_shape(args) -> tuple[float, dict]:
                                                       args.vertices)
 
 
+def waiting_note(running: dict) -> None:
+    """Told when another process holds the run (a campaign, another command): we wait for it."""
+    who = f"pid {running.get('pid')} on {running.get('host')}" if running else "another process"
+    print(f"waiting for {who}, which runs this directory; its result will be used", file=sys.stderr, flush=True)
+
+
 def run(args) -> int:
     if args.column_command == "fit":
         return run_fit(args)
@@ -116,7 +124,8 @@ def run(args) -> int:
     templates_digest(args.templates)
     progress = not args.no_progress
     if args.column_command == "prepare":
-        res = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress)
+        res = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
+                      on_wait=waiting_note)
         print(json.dumps({k: res[k] for k in ("lw", "seed", "bodies", "lost_bodies", "phi_f", "column_height",
                                                "N_mean_dem", "wall_seconds", "run_dir")}))
         return 0
@@ -128,6 +137,7 @@ def run(args) -> int:
 
     if not gammas:
         raise InputError(f"gamma must be a comma list of numbers, got {args.gamma!r}")
+    gammas = list(dict.fromkeys(gammas))  # a Gamma given twice is one run
     for g in gammas:
         check_gamma(g)
     from .liggghts.column import _contact_windows
@@ -137,14 +147,23 @@ def run(args) -> int:
     contacts = parse_contact_windows(args.contact_windows, args.contact_every)
     collapse_set = collapse_overrides(args.collapse_set)
     _contact_windows(with_collapse_overrides(spec, collapse_set), contacts, t_record)  # checked before the preparation
-    prep = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress)
+    prep = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
+                   on_wait=waiting_note)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
         # one bar per collapse running side by side, each on its own line
         futures = [pool.submit(collapse, prep["run_dir"], spec, g, args.t_collapse, 10, args.tube_removal,
                                args.liggghts, args.templates, args.timeout, contacts,
-                               progress=progress and {"position": k % args.jobs}, collapse_set=collapse_set)
+                               progress=progress and {"position": k % args.jobs}, collapse_set=collapse_set,
+                               on_wait=waiting_note)
                    for k, g in enumerate(gammas)]
-        results = [fut.result() for fut in futures]
+        try:
+            results = [fut.result() for fut in futures]
+        except BaseException as exc:
+            if not isinstance(exc, Exception):  # Ctrl-C, SIGTERM: end the other threads' runs, then stop
+                from .liggghts.runner import stop_all
+
+                stop_all(exc)
+            raise
     for res in results:
         print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
     from pathlib import Path

@@ -32,6 +32,9 @@ STALE_AFTER = 15 * 60.0
 #: The records of a run directory: its parameters, its result (the mark of a finished run), the
 #: lock (``flock``; the kernel releases it when its holder dies), and the running and failed records.
 PARAMS, RESULT, LOCK, RUNNING, FAILED = "params.json", "result.json", "run.lock", "running.json", "failed.json"
+#: Every attempt that ended (done, failed, interrupted, or vanished: its process died without a
+#: word), one JSON line each, oldest first: a retry never erases why an earlier attempt ended.
+ATTEMPTS = "attempts.jsonl"
 #: The states a run can be in (``campaign status``).
 STATES = ("done", "failed", "running", "stale", "pending")
 
@@ -80,10 +83,28 @@ def read_record(path: Path):
     return rec if isinstance(rec, dict) else {}
 
 
+def failure_record(error) -> dict:
+    """What ``failed.json`` says of ``error``: its one-line message, type and traceback, and the
+    ``step`` that raised, the ``exit_code`` and the ``signal`` when the exception carries them
+    (``dem_step``, ``returncode``, ``signal`` attributes); a message alone has no type."""
+    if not isinstance(error, BaseException):
+        return {"error": error_message(error), "type": None, "traceback": None}
+    record = {"error": error_message(error) or type(error).__name__, "type": type(error).__name__,
+              "traceback": "".join(traceback.format_exception(type(error), error, error.__traceback__))}
+    for key, attr in (("step", "dem_step"), ("exit_code", "returncode"), ("signal", "signal")):
+        value = getattr(error, attr, None)
+        if value is not None:
+            record[key] = value
+    return record
+
+
 def error_message(error) -> str | None:
-    """The one-line message of a failure: a DemError's own, else ``Type: message``."""
+    """The one-line message of a failure: a DemError's own, else ``Type: message`` (``Type`` alone
+    when it has no message, as a bare KeyboardInterrupt)."""
     if isinstance(error, BaseException):
-        return str(error) if isinstance(error, DemError) else f"{type(error).__name__}: {error}"
+        if isinstance(error, DemError):
+            return str(error)
+        return f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
     return None if error is None else str(error)
 
 
@@ -150,38 +171,59 @@ class RunDir:
 
     # ------------------------------------------------------------- result
     def result(self, *required: str) -> dict | None:
-        """The result record, or None if the run has not finished (or one of the ``required``
-        files, such as a preparation's restart, is missing).  Its ``run_dir`` is where the run is
-        now (a store may have been moved or copied)."""
+        """The result record, or None if the run has not finished: no readable ``result.json``,
+        or one of its outputs missing (the ``required`` files, such as a preparation's restart,
+        and those the record lists under ``outputs``).  Its ``run_dir`` is where the run is now
+        (a store may have been moved or copied)."""
         try:
             rec = io.read_json(self.path / RESULT)
         except (OSError, ValueError):
             return None
-        if any(not (self.path / name).exists() for name in required):
+        if not isinstance(rec, dict):
             return None
-        if isinstance(rec, dict) and "run_dir" in rec:
+        outputs = rec.get("outputs") if isinstance(rec.get("outputs"), list) else []
+        if any(not (self.path / str(name)).exists() for name in (*required, *outputs)):
+            return None
+        if "run_dir" in rec:
             rec["run_dir"] = str(self.path)
         return rec
 
     def write_result(self, record: dict) -> None:
-        """Finish the run: ``result.json``, written last and atomically."""
+        """Finish the run: ``result.json``, written last and atomically.  Its ``outputs`` (a list of
+        file names, optional) must stand beside it for the run to count as done."""
         io.write_json(self.path / RESULT, record)
+
+    def set_aside_result(self) -> Path | None:
+        """Before a run is recomputed: a ``result.json`` that does not hold (its outputs are
+        missing) is renamed to ``result.invalid-<time>.json``, so that it never counts as done
+        while the run is redone.  Returns the new name (None: there was none)."""
+        src = self.path / RESULT
+        if not src.exists():
+            return None
+        dst = self.path / f"result.invalid-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}.json"
+        os.replace(src, dst)
+        return dst
 
     @property
     def is_done(self) -> bool:
-        return (self.path / RESULT).exists()
+        return self.result() is not None
 
     # ---------------------------------------------------------------- lock
     @contextmanager
-    def lock(self, wait: bool = False):
+    def lock(self, wait: bool = False, on_wait=None):
         """Hold the run's lock (``flock`` on ``run.lock``) inside the block; yields False at once,
-        without it, when another process holds it (unless ``wait``: then block until it is free)."""
+        without it, when another process holds it (unless ``wait``: then block until it is free,
+        calling ``on_wait(running_record)`` first)."""
         with open(self.path / LOCK, "a") as fh:
             try:
-                fcntl.flock(fh, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                yield False
-                return
+                if not wait:
+                    yield False
+                    return
+                if on_wait is not None:
+                    on_wait(read_record(self.path / RUNNING) or {})
+                fcntl.flock(fh, fcntl.LOCK_EX)
             yield True
 
     def wait_unlocked(self) -> None:
@@ -191,55 +233,106 @@ class RunDir:
 
     # ------------------------------------------------------------- records
     def mark_running(self, since: float | None = None) -> float:
-        """The run starts (or a failed one is retried, or it beats): it shows as running."""
+        """The run starts (or a failed one is retried): it shows as running.  The previous
+        attempt's failure, and a ``running.json`` left by a process that died (the caller holds
+        the lock, so its writer is gone), go to the attempts' history first."""
+        left = read_record(self.path / RUNNING)
+        if left is not None:
+            self._attempt("vanished", None, {k: left.get(k) for k in ("host", "pid", "since", "beat")})
+        (self.path / FAILED).unlink(missing_ok=True)
+        return self._write_running(since)
+
+    def _write_running(self, since: float | None = None) -> float:
         now = time.time()
         since = now if since is None else since
         io.write_json(self.path / RUNNING, {"host": socket.gethostname(), "pid": os.getpid(), "since": since,
                                             "beat": now})
-        (self.path / FAILED).unlink(missing_ok=True)
         return since
 
     def mark_failed(self, error) -> str | None:
-        """``failed.json``: the error (an exception, with its type and traceback, or a message).
-        Returns its one-line message; a run directory that could not be made records nothing."""
+        """``failed.json``: the error (an exception, with its type, traceback and, when it has
+        them, the step that raised and the exit code or signal; or a message).  Returns its
+        one-line message; a run directory that could not be made records nothing."""
         message = error_message(error)
-        if isinstance(error, BaseException):
-            record = {"error": message, "type": type(error).__name__,
-                      "traceback": "".join(traceback.format_exception(type(error), error, error.__traceback__))}
-        else:
-            record = {"error": message, "type": None, "traceback": None}
+        record = failure_record(error)
         if self.path.is_dir():
             io.write_json(self.path / FAILED, {**record, "at": time.time(), "host": socket.gethostname()})
+            self._attempt("failed", error)
         return message
 
     def mark_done(self) -> None:
         """A run that succeeded has no failed record."""
         if self.path.is_dir():
             (self.path / FAILED).unlink(missing_ok=True)
+            self._attempt("done", None)
+
+    def _attempt(self, outcome: str, error, extra: dict | None = None) -> None:
+        line = {"outcome": outcome, "at": time.time(), "host": socket.gethostname(), "pid": os.getpid(),
+                **(failure_record(error) if error is not None else {}), **(extra or {})}
+        line.pop("traceback", None)  # failed.json keeps it; the history keeps the one-line reasons
+        with open(self.path / ATTEMPTS, "a") as fh:  # appends of one line each: no partial record is reused
+            fh.write(json.dumps(line) + "\n")
+
+    def attempts(self) -> list[dict]:
+        """The history of ended attempts (:data:`ATTEMPTS`), oldest first; unreadable lines skipped."""
+        try:
+            lines = (self.path / ATTEMPTS).read_text().splitlines()
+        except OSError:
+            return []
+        out = []
+        for line in lines:
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(rec, dict):
+                out.append(rec)
+        return out
 
     def end(self, error=None, running: bool = True) -> str | None:
-        """The end of a run: ``error`` (None: success) is recorded; ``running.json`` is removed
-        (``running``: the caller held the lock).  Returns the error's one-line message."""
-        message = self.mark_failed(error) if error is not None else self.mark_done()
-        if running and self.path.is_dir():
-            (self.path / RUNNING).unlink(missing_ok=True)
+        """The end of a run: ``running.json`` is removed (``running``: the caller held the lock),
+        then ``error`` (None: success) is recorded.  Never raises: a record that cannot be
+        written (a full disk) leaves the message, which the caller reports.  Returns the
+        error's one-line message."""
+        message = error_message(error)
+        try:
+            if running and self.path.is_dir():
+                (self.path / RUNNING).unlink(missing_ok=True)
+            self.mark_failed(error) if error is not None else self.mark_done()
+        except OSError as exc:
+            message = f"{message or 'done'} (and its record could not be written: {exc})"
         return message
+
+    def interrupted(self, error: BaseException) -> None:
+        """A run stopped by Ctrl-C, SIGTERM (a batch system's time limit, scancel) or the
+        interpreter's exit: not a failure, but the history says so and ``state`` shows it as
+        pending with that reason."""
+        try:
+            if self.path.is_dir():
+                (self.path / RUNNING).unlink(missing_ok=True)
+                self._attempt("interrupted", error)
+        except OSError:
+            pass
 
     def failure(self) -> dict | None:
         """The ``failed.json`` record (None: none; {}: unreadable)."""
         return read_record(self.path / FAILED)
 
     # ----------------------------------------------------------------- run
-    def run(self, work, heartbeat: float | None = None) -> tuple[str, str | None]:
+    def run(self, work, heartbeat: float | None = None, wait: bool = False, on_wait=None,
+            reraise: bool = False) -> tuple[str, str | None]:
         """``work()`` holding the lock for the whole run, marked running with a heartbeat every
         ``heartbeat`` s (default :data:`HEARTBEAT`).
 
         Returns ("done", None); ("failed", message), any Exception recorded in failed.json
-        with its traceback; or ("elsewhere", None) at once when another process holds the lock
-        (another driver on a shared store runs it).  KeyboardInterrupt propagates (and the
-        lock is released).
+        with its traceback (and raised again after that, with ``reraise``); or ("elsewhere",
+        None) at once when another process holds the lock (another driver on a shared store
+        runs it), unless ``wait``: then it waits for the lock (``on_wait``: see :meth:`lock`)
+        and runs ``work`` after the other process, which should then find the run finished.
+        KeyboardInterrupt, SystemExit and the like are recorded as an interrupted attempt and
+        propagate (and the lock is released).
         """
-        with self.lock() as held:
+        with self.lock(wait=wait, on_wait=on_wait) as held:
             if not held:
                 return "elsewhere", None
             since = self.mark_running()
@@ -252,16 +345,23 @@ class RunDir:
                 work()
             except Exception as exc:  # every failure is a record, whatever raised it
                 error = exc
+            except BaseException as exc:
+                stop.set()
+                beat.join()
+                self.interrupted(exc)
+                raise
             finally:
                 stop.set()
                 beat.join()
             message = self.end(error)
+        if error is not None and reraise:
+            raise error
         return ("done", None) if error is None else ("failed", message)
 
     def _beat(self, since: float, stop: threading.Event, period: float) -> None:
         while not stop.wait(period):
             try:
-                self.mark_running(since)
+                self._write_running(since)
             except OSError:  # a full disk must not kill the run; status will call it stale
                 pass
 
@@ -270,7 +370,7 @@ class RunDir:
         """``{"state", "reason", "run_dir"}``: done, failed, running, stale or pending.  Never
         raises: records may come and go while it looks (a run ending), and then it looks again."""
         for _ in range(2):
-            if (self.path / RESULT).exists():
+            if self.result() is not None:
                 return self._row("done")
             failed = read_record(self.path / FAILED)
             if failed is not None:
@@ -280,6 +380,11 @@ class RunDir:
                 return self._running_state(running)
             if not self.path.is_dir():
                 break
+        if (self.path / RESULT).exists():
+            return self._row("pending", "result.json without its outputs; will be redone")
+        last = self.attempts()[-1:]
+        if last and last[0].get("outcome") == "interrupted":
+            return self._row("pending", f"interrupted ({last[0].get('error') or last[0].get('type')}); will be redone")
         return self._row("pending")
 
     def _row(self, state: str, reason: str = "") -> dict:

@@ -16,7 +16,7 @@ import fake_liggghts
 from campaign_specs import TINY
 from dem import campaign, io
 from dem.campaign import (LOCK, STALE_AFTER, CampaignSpec, _run_locked, _spec_json, _state, campaign_status,
-                          collapse_task, format_status, prepare_task)
+                          RunDir, collapse_task, format_status, prepare_task)
 from dem.liggghts import column
 
 @pytest.fixture
@@ -49,8 +49,8 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     def broken(*a, **k):
         raise ValueError("a fit went wrong")
 
-    original = column.Preparation.run
-    monkeypatch.setattr(column.Preparation, "run", broken)
+    original = column.Preparation.compute
+    monkeypatch.setattr(column.Preparation, "compute", broken)
     rec = prepare_task(_spec_json(cs), str(root))
     assert rec["status"] == "failed" and rec["error"] == "ValueError: a fit went wrong"
     run = Path(rec["run_dir"])
@@ -62,14 +62,14 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     later = collapse_task(rec, 2.0, None)
     assert later["status"] == "failed" and "preparation failed: ValueError" in later["error"]
     # the campaign goes on: a full disk in a collapse is a record too
-    monkeypatch.setattr(column.Preparation, "run", original)
+    monkeypatch.setattr(column.Preparation, "compute", original)
     rec = prepare_task(_spec_json(cs), str(root))
     assert rec["status"] == "done" and not (run / "failed.json").exists()
 
     def full(*a, **k):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(column.Collapse, "run", full)
+    monkeypatch.setattr(column.Collapse, "compute", full)
     out = collapse_task(rec, 2.0, None)
     assert out["status"] == "failed" and out["error"] == "OSError: [Errno 28] No space left on device"
     assert json.loads(Path(out["run_dir"], "failed.json").read_text())["type"] == "OSError"
@@ -77,15 +77,19 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(column.Collapse, "run", interrupted)
+    monkeypatch.setattr(column.Collapse, "compute", interrupted)
     with pytest.raises(KeyboardInterrupt):  # Ctrl-C is not a failure: it stops the task
         collapse_task(rec, 3.0, None)
     d = next(Path(rec["run_dir"]).glob("collapse-g3.000-*"))
     with open(d / LOCK) as fh:  # and the lock is released
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    # the attempt is recorded as interrupted, and the run shows as pending with that reason
+    assert _state(d) == {"state": "pending", "reason": "interrupted (KeyboardInterrupt); will be redone",
+                         "run_dir": str(d)}
+    assert [a["outcome"] for a in RunDir(d).attempts()] == ["interrupted"]
 
 
-def test_a_locked_run_is_left_to_its_owner_and_its_result_used(tmp_path, fake):
+def test_a_locked_run_is_left_to_its_owner_and_its_result_used(tmp_path, fake, monkeypatch):
     from dem.liggghts.rundirs import prepare_params, prepare_prefix
     from dem.store import init_run
 
@@ -93,18 +97,22 @@ def test_a_locked_run_is_left_to_its_owner_and_its_result_used(tmp_path, fake):
     root = tmp_path / "runs"
     cs = spec.column(0.6, 0)
     run = init_run(root, prepare_prefix(cs), prepare_params(cs))
-    with open(run / LOCK, "a") as lock:  # "another driver" holds the preparation
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        rec = prepare_task(_spec_json(cs), str(root))
-        assert rec["status"] == "elsewhere" and rec["error"] is None
-        assert not (run / "running.json").exists() and starts(fake) == []
-        # its collapses wait for it, then use its result
-        out = {}
-        waiting = threading.Thread(target=lambda: out.setdefault("rec", collapse_task(rec, 2.0, None)))
-        waiting.start()
-        time.sleep(0.3)
-        assert waiting.is_alive() and starts(fake) == []
-        column.prepare(cs, root)  # the other driver's run, under its lock
+    monkeypatch.setenv("FAKE_LIGGGHTS_SLEEP", "1.5")
+    # "another driver" (a `dem column prepare`, which takes the run's lock itself) runs the preparation
+    other = threading.Thread(target=column.prepare, args=(cs, root))
+    other.start()
+    deadline = time.time() + 30
+    while not (run / "running.json").exists() and time.time() < deadline:
+        time.sleep(0.02)
+    rec = prepare_task(_spec_json(cs), str(root))
+    assert rec["status"] == "elsewhere" and rec["error"] is None
+    # its collapses wait for it, then use its result
+    out = {}
+    waiting = threading.Thread(target=lambda: out.setdefault("rec", collapse_task(rec, 2.0, None)))
+    waiting.start()
+    time.sleep(0.3)
+    assert waiting.is_alive()
+    other.join(60)
     waiting.join(60)
     assert out["rec"]["status"] == "done"
     assert starts(fake) == [str(run), out["rec"]["run_dir"]]  # each run once

@@ -127,8 +127,12 @@ def test_rerun_is_skipped_and_a_corrupted_record_is_reported(prepared, tmp_path)
 def test_a_liggghts_error_names_the_run_and_exit_code(prepared, tmp_path):
     spec, root, prep = prepared
     (tmp_path / "collapse.lmp.j2").write_text("units si\nnot_a_command 1 2 3\n")
-    with pytest.raises(LiggghtsRunError, match=r"collapse-g1\.500-.*exited with code [1-9].*ERROR"):
+    with pytest.raises(LiggghtsRunError, match=r"collapse-g1\.500-.*exited with code [1-9].*ERROR") as err:
         collapse(prep["run_dir"], spec, 1.5, template_dir=str(tmp_path))
+    # and the run directory says so: the step, the exit code, the error line
+    failed = json.loads(next(Path(prep["run_dir"]).glob("collapse-g1.500-*/failed.json")).read_text())
+    assert failed["step"] == "collapse: execute" and failed["exit_code"] == err.value.returncode != 0
+    assert "ERROR" in failed["error"] and failed["type"] == "LiggghtsRunError"
 
 
 def test_missing_and_truncated_dumps_are_reported(collapsed, tmp_path):
@@ -205,6 +209,8 @@ def test_a_run_over_its_time_limit_is_stopped(prepared):
     spec, root, prep = prepared
     with pytest.raises(LiggghtsRunError, match="timed out after 0.5 s"):
         collapse(prep["run_dir"], spec, 1.25, t_collapse=5.0, timeout=0.5)
+    failed = json.loads(next(Path(prep["run_dir"]).glob("collapse-g1.250-*/failed.json")).read_text())
+    assert failed["signal"] == "SIGTERM" and failed["step"] == "collapse: execute"
 
 
 def test_rolling_resistance_and_flat_sections_run_in_liggghts(tmp_path):

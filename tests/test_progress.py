@@ -96,6 +96,7 @@ def test_the_preparation_and_collapse_plans_come_from_their_decks(tmp_path, monk
     assert topup > 9 * spp + rest and plan.markers["DEM_END"](123, 1, 0) == 123
     io.write_json(run.path / "result.json", {"bodies": 140, "steps": 104040, "spheres_per_body": 27,
                                              "column_height": 0.0175, "run_dir": str(run.path)})
+    (run.path / "column.restart").write_text("")  # a finished preparation has its restart
     col = Collapse(run.path, spec, 2.0)
     col.check()
     crun = RunDir.init(*col.location())

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from .. import io
-from ..store import STATES, RunDir
+from ..store import STATES, RunDir, error_message
 from .spec import CampaignSpec, expand, preparations
 from .tasks import collapse_task, prepare_task, spec_json
 
@@ -29,23 +29,30 @@ def run_campaign(spec: CampaignSpec, root, client, progress: bool = True) -> lis
     from ..store import param_hash
 
     root = io.ensure_writable_dir(root, option="campaign directory")
-    futures = []
+    futures, where = [], {}
     stamp = f"{time.time_ns():x}"  # keys unique per submission: the scheduler must not reuse old results
     for prep, collapses in preparations(expand(spec)):
         token = param_hash({"root": str(Path(root).resolve()), "spec": prep.column.normalised()})[:10]
         lw, r = prep.lw, prep.replica
         pf = client.submit(prepare_task, spec_json(prep.column), str(root), key=f"prep-lw{lw:g}-r{r}-{token}-{stamp}")
         futures.append(pf)
+        prep_dir = prep.prep_dir(root)
+        where[pf.key] = (prep_dir, None)
         for run in collapses:
-            futures.append(client.submit(collapse_task, pf, run.gamma, run.t_collapse, run.tube_removal,
-                                         run.collapse_set, key=f"collapse-lw{lw:g}-r{r}-g{run.gamma:g}-{token}-{stamp}"))
+            cf = client.submit(collapse_task, pf, run.gamma, run.t_collapse, run.tube_removal,
+                               run.collapse_set, key=f"collapse-lw{lw:g}-r{r}-g{run.gamma:g}-{token}-{stamp}")
+            futures.append(cf)
+            where[cf.key] = (run.run_dir(root, prep_dir), run.gamma)
     records = []
     bar = tqdm(total=len(futures), desc=f"campaign {spec.name}", unit="run", disable=not progress,
                dynamic_ncols=True)
     counts = {"failed": 0, "elsewhere": 0}
     try:
         for fut in as_completed(futures):
-            rec = fut.result()
+            try:
+                rec = fut.result()
+            except Exception as exc:  # the task itself died (KilledWorker: its worker was killed, ran
+                rec = lost_task(*where[fut.key], exc)  # out of memory, ...): a record, and the rest go on
             records.append(rec)
             if rec["status"] in counts:
                 counts[rec["status"]] += 1
@@ -57,6 +64,20 @@ def run_campaign(spec: CampaignSpec, root, client, progress: bool = True) -> lis
     finally:
         bar.close()
     return records
+
+
+def lost_task(run_dir: Path, gamma: float | None, error: Exception) -> dict:
+    """The record of a task that raised instead of returning one (its worker died under it, or
+    the scheduler gave up on it).  The failure is written into its run directory when that
+    exists and no process holds it (the dead worker's lock is gone with it)."""
+    run = RunDir(run_dir)
+    message = f"the task was lost: {error_message(error)}"
+    if run.path.is_dir():
+        with run.lock() as held:
+            if held:
+                run.end(message)
+    rec = {"status": "failed", "run_dir": str(run_dir), "error": message}
+    return rec if gamma is None else {**rec, "gamma": gamma}
 
 
 def campaign_status(spec: CampaignSpec, root) -> list[dict]:

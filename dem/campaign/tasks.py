@@ -28,10 +28,33 @@ def make_spec(text: str):
     return column_spec(d["lw"], d["seed"], d["preset"], shape=d.get("shape"), **d["params"])
 
 
-def _failed(run: RunDir | None, error) -> str | None:
-    """A failure before the run could start (a bad spec or record): recorded when the run
-    directory exists, with nothing to unlock."""
-    return error_message(error) if run is None else run.end(error, running=False)
+def _failed(stage, run: RunDir | None, error) -> tuple[RunDir | None, str | None]:
+    """A failure before the run could start (a bad spec, or a damaged params.json): recorded in
+    the run's directory when it exists (found from the stage's identity if ``run`` is not
+    known yet), with nothing to unlock."""
+    if run is None and stage is not None:
+        try:
+            at = RunDir.at(*stage.location())
+            run = at if at.path.is_dir() else None
+        except Exception:  # the identity itself is what failed
+            run = None
+    return run, (error_message(error) if run is None else run.end(error, running=False))
+
+
+def run_stage(stage) -> tuple[str, RunDir | None, str | None]:
+    """(status, run directory, error) of one stage run by a task: a finished run is taken as it
+    stands (without the binary or the lock); else the stage is computed under
+    :meth:`RunDir.run` (status done, failed or elsewhere)."""
+    run = None
+    try:
+        run = stage.run_dir()
+        if stage.finished(run) is not None:
+            return "done", run, None
+        status, error = run.run(lambda: stage.compute(run))
+    except Exception as exc:  # before the run could start: a bad spec or record
+        run, error = _failed(stage, run, exc)
+        status = "failed"
+    return status, run, error
 
 
 def prepare_task(spec_json: str, root: str) -> dict:
@@ -39,13 +62,11 @@ def prepare_task(spec_json: str, root: str) -> dict:
     ``status`` is done, failed (with ``error``) or elsewhere (another driver runs it)."""
     from ..liggghts import column
 
-    run = None
     try:
         stage = column.Preparation(make_spec(spec_json), root)
-        run = stage.run_dir()
-        status, error = run.run(lambda: stage.run(run))
-    except Exception as exc:  # before the run could start: a bad spec or record
-        status, error = "failed", _failed(run, exc)
+    except Exception as exc:  # a bad spec: there is no directory to record it in
+        return {"status": "failed", "run_dir": None, "error": error_message(exc), "spec": spec_json}
+    status, run, error = run_stage(stage)
     return {"status": status, "run_dir": None if run is None else str(run.path), "error": error,
             "spec": spec_json}
 
@@ -58,12 +79,11 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_remov
     from ..liggghts import column
 
     rec = {"gamma": gamma, "prep_dir": prep["run_dir"], "run_dir": None}
-    run = None
     try:
         prep_run = RunDir(prep["run_dir"]) if prep["run_dir"] else None
         if prep["status"] == "elsewhere":
             prep_run.wait_unlocked()
-            if prep_run.result() is None:
+            if prep_run.result(*column.Preparation.required) is None:
                 failed = prep_run.failure() or {}
                 return {**rec, "status": "failed", "error": "preparation did not finish elsewhere"
                         + (f": {failed['error']}" if failed.get("error") else "")}
@@ -71,10 +91,9 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_remov
             return {**rec, "status": "failed", "error": f"preparation failed: {prep['error']}"}
         stage = column.Collapse(prep_run.path, make_spec(prep["spec"]), gamma, t_collapse,
                                 tube_removal=tube_removal, collapse_set=collapse_set)
-        run = stage.run_dir()
-        status, error = run.run(lambda: stage.run(run))
     except Exception as exc:
-        status, error = "failed", _failed(run, exc)
+        return {**rec, "status": "failed", "error": error_message(exc)}
+    status, run, error = run_stage(stage)
     return {**rec, "status": status, "error": error, "run_dir": None if run is None else str(run.path)}
 
 
@@ -88,7 +107,9 @@ def run_here(run, root) -> dict:
     if run.kind == "prepare":
         task = lambda: prepare_task(spec_json(run.column), str(root))  # noqa: E731
     else:
-        if prep.result() is None:
+        from ..liggghts.column import Preparation
+
+        if prep.result(*Preparation.required) is None:
             raise InputError(f"{prep.path}: preparation not finished; run its array task first")
         task = lambda: collapse_task({"status": "done", "run_dir": str(prep.path),  # noqa: E731
                                       "spec": spec_json(run.column)}, run.gamma, run.t_collapse, run.tube_removal,

@@ -239,28 +239,55 @@ class Stage:
 
     def run_dir(self) -> RunDir:
         """The stage's run directory, created (or found) with its params.json, after the checks of
-        its arguments: the one place a run's identity is computed (a campaign task locks this
-        directory, then calls :meth:`run` with it)."""
+        its arguments: the one place a run's identity is computed."""
         self.check()
         return RunDir.init(*self.location())
 
-    def run(self, run: RunDir | None = None) -> dict:
-        """The stage's result record: a finished run's as it stands, else the run's (``run``: the
-        directory :meth:`run_dir` gave, if the caller has it)."""
+    def finished(self, run: RunDir) -> dict | None:
+        """``run``'s result record if it holds (``result.json`` and the outputs it needs), else None."""
+        return run.result(*self.required)
+
+    def run(self, run: RunDir | None = None, on_wait=None) -> dict:
+        """The stage's result record: a finished run's as it stands, else the run's, computed by
+        its one owner.  The run directory's lock is held for the whole run (another process that
+        runs it is waited for, ``on_wait(running_record)`` told first, and its result taken), and
+        every failure is recorded in the directory (``failed.json``, ``attempts.jsonl``) before
+        it propagates.  ``run``: the directory :meth:`run_dir` gave, if the caller has it."""
         if run is None:
             run = self.run_dir()
-        self.exe = resolve_binary(self.binary)
-        done = run.result(*self.required)
+        done = self.finished(run)
         if done is not None:
             return done
+        box = {}
+        run.run(lambda: box.update(result=self.compute(run)), wait=True, on_wait=on_wait, reraise=True)
+        return box["result"]
+
+    def compute(self, run: RunDir) -> dict:
+        """The three steps in ``run``, whose lock the caller holds (:meth:`run`, or a campaign task
+        under :meth:`RunDir.run`); a run that finished meanwhile is returned as it stands.  An
+        exception is tagged with the step that raised it (``dem_step``)."""
+        done = self.finished(run)
+        if done is not None:
+            return done
+        run.set_aside_result()  # a result.json whose outputs are gone must not count while this runs
         t0 = time.perf_counter()
-        self.write_input(run)
-        self.execute(run)
-        result = self.read_results(run)
+        step = "resolve_binary"
+        try:
+            self.exe = resolve_binary(self.binary)
+            step = "write_input"
+            self.write_input(run)
+            step = "execute"
+            self.execute(run)
+            step = "read_results"
+            result = self.read_results(run)
+        except Exception as exc:
+            exc.dem_step = f"{self.deck.split('.')[0]}: {step}"
+            raise
         result.setdefault("run_dir", str(run.path))
         result["wall_seconds"] = time.perf_counter() - t0
         result.update(self.summary(result))
-        result["software"] = {**io.provenance(), "liggghts": binary_version(self.exe)}
+        result["software"] = {**io.provenance(), "liggghts": binary_version(self.exe), "mpi_procs": self.mpi_procs}
+        result["outputs"] = list(self.required)  # what must stand beside result.json for the run to be done
         run.write_result(result)
         return result
 
@@ -338,12 +365,12 @@ class Preparation(Stage):
 
 
 def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str | None = None,
-            timeout: float | None = None, mpi_procs: int = 1, progress=False) -> dict:
+            timeout: float | None = None, mpi_procs: int = 1, progress=False, on_wait=None) -> dict:
     """Prepare (or reuse) the column for ``spec``; returns its result record.  ``mpi_procs`` > 1
     runs LIGGGHTS under ``mpirun -np mpi_procs`` with the domain split in x and y; ``progress``:
-    a bar of the run's steps (see :class:`Stage`)."""
+    a bar of the run's steps (see :class:`Stage`); ``on_wait``: see :meth:`Stage.run`."""
     return Preparation(spec, root, binary=binary, template_dir=template_dir, timeout=timeout,
-                       mpi_procs=mpi_procs, progress=progress).run()
+                       mpi_procs=mpi_procs, progress=progress).run(on_wait=on_wait)
 
 
 def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: dict) -> dict:
@@ -430,6 +457,7 @@ class Collapse(Stage):
 
     deck = COLLAPSE_DECK
     template = "collapse.lmp.j2"
+    required = ("h.csv", "timing.json")
 
     def __init__(self, prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None,
                  dump_periods: int = 10, tube_removal: str = "instant", contacts: dict | None = None,
@@ -457,9 +485,10 @@ class Collapse(Stage):
 
     def location(self):
         """The collapse's directory, inside its preparation's, whose record it reads first."""
-        self.prep = RunDir(self.prep_dir).result()
+        self.prep = RunDir(self.prep_dir).result(*Preparation.required)
         if self.prep is None:
-            raise InputError(f"{self.prep_dir}: not a finished preparation (no result.json)")
+            raise InputError(f"{self.prep_dir}: not a finished preparation (no result.json, or no "
+                             f"{', '.join(Preparation.required)})")
         self.prep_spec = spec_of_record(RunDir(self.prep_dir).params()["spec"])
         check_plate(self.prep_spec, self.spec)  # against the preparation as recorded
         params = collapse_params(self.prep_dir.name, self.gamma, self.t_collapse, self.dump_periods,
@@ -533,11 +562,11 @@ class Collapse(Stage):
 def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None, dump_periods: int = 10,
              tube_removal: str = "instant", binary: str | None = None, template_dir: str | None = None,
              timeout: float | None = None, contacts: dict | None = None, mpi_procs: int = 1,
-             progress=False, collapse_set: dict | None = None) -> dict:
+             progress=False, collapse_set: dict | None = None, on_wait=None) -> dict:
     """Collapse the prepared column at ``gamma``; returns the result record (see :class:`Collapse`)."""
     return Collapse(prep_dir, spec, gamma, t_collapse, dump_periods, tube_removal, contacts, collapse_set,
                     binary=binary, template_dir=template_dir, timeout=timeout, mpi_procs=mpi_procs,
-                    progress=progress).run()
+                    progress=progress).run(on_wait=on_wait)
 
 
 def _contact_windows(spec: ColumnSpec, contacts: dict | None, t_collapse: float) -> list:

@@ -13,7 +13,9 @@ import math
 import os
 import re
 import shutil
+import signal
 import subprocess
+import threading
 import time
 from functools import lru_cache
 from pathlib import Path
@@ -31,7 +33,14 @@ class BinaryNotFound(LiggghtsError):
 
 
 class LiggghtsRunError(LiggghtsError):
-    """LIGGGHTS exited with a non-zero status, or reported an ERROR."""
+    """LIGGGHTS exited with a non-zero status, or reported an ERROR, or timed out.  ``returncode``:
+    its exit status (None: it was killed by us at the timeout); ``signal``: the name of the
+    signal that ended it, if one did."""
+
+    def __init__(self, message: str, returncode: int | None = None, signal: str | None = None):
+        super().__init__(message)
+        self.returncode = returncode
+        self.signal = signal
 
 
 class LiggghtsOutputError(LiggghtsError):
@@ -91,23 +100,80 @@ def execute(run_dir: Path, deck: str, binary: str | None = None, timeout: float 
     stdbuf = shutil.which("stdbuf")
     if stdbuf:
         args = [stdbuf, "-oL", "-eL"] + args
-    # and it must not outlive us: if the Python process (a campaign worker, say)
-    # is killed, the kernel kills LIGGGHTS too
+    # and it must not outlive us: if the thread that starts it (a campaign worker's, say) dies,
+    # the kernel signals it; mpirun passes a TERM on to its ranks, where a KILL would orphan them
     setpriv = shutil.which("setpriv")
     if setpriv:
-        args = [setpriv, "--pdeathsig", "KILL"] + args
+        args = [setpriv, "--pdeathsig", "TERM" if mpi_procs > 1 else "KILL"] + args
     io.write_json(run_dir / "software.json", {**io.provenance(), "liggghts": binary_version(exe), "binary": exe,
                                               "mpi_procs": mpi_procs, **deck_record(run_dir, deck)})
     with open(run_dir / "stdout.txt", "w") as out:
-        proc = subprocess.Popen(args, cwd=run_dir, stdout=out, env=env, stderr=subprocess.STDOUT)
+        # its own process group, so that a timeout or Ctrl-C ends mpirun's ranks with it (the
+        # terminal's Ctrl-C no longer reaches it: stop_all ends the runs of other threads)
+        proc = subprocess.Popen(args, cwd=run_dir, stdout=out, env=env, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+        with _LIVE_LOCK:
+            _LIVE.add(proc)
         try:
             _wait(proc, timeout, run_dir / "stdout.txt", progress)
         except subprocess.TimeoutExpired:
-            raise LiggghtsRunError(f"{run_dir}: LIGGGHTS timed out after {timeout:g} s") from None
+            raise LiggghtsRunError(f"{run_dir}: LIGGGHTS timed out after {timeout:g} s", None, "SIGTERM") from None
+        finally:
+            with _LIVE_LOCK:
+                _LIVE.discard(proc)
+                reason = _STOPPED.pop(proc, None)
+    if reason is not None:  # ended by stop_all (Ctrl-C or SIGTERM in another thread): an interruption
+        raise type(reason)(*reason.args)
     error = _error_line(run_dir / "stdout.txt") or _error_line(run_dir / log)
     if proc.returncode != 0 or error:
+        sig = _signal_name(-proc.returncode) if proc.returncode < 0 else None
         raise LiggghtsRunError(f"{run_dir}: LIGGGHTS exited with code {proc.returncode}"
-                               + (f": {error}" if error else ""))
+                               + (f" ({sig})" if sig else "") + (f": {error}" if error else ""),
+                               proc.returncode, sig)
+
+
+#: The LIGGGHTS processes this process is running (one per thread that runs a stage), and those
+#: that stop_all ended, with the interruption their threads raise.
+_LIVE: set = set()
+_STOPPED: dict = {}
+_LIVE_LOCK = threading.Lock()
+
+
+def stop_all(reason: BaseException) -> None:
+    """End every LIGGGHTS run of this process (their process groups, TERM then KILL): what a
+    command that runs stages in threads calls when Ctrl-C or SIGTERM reaches its main thread.
+    Each run's thread then raises an exception of ``reason``'s type (its run is recorded as
+    interrupted, not failed)."""
+    with _LIVE_LOCK:
+        procs = list(_LIVE)
+        _STOPPED.update({proc: reason for proc in procs})
+    for proc in procs:
+        _kill_group(proc)
+
+
+def _signal_name(number: int) -> str:
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return f"signal {number}"
+
+
+def _kill_group(proc: subprocess.Popen, grace: float = 5.0) -> None:
+    """End ``proc`` and its process group (mpirun and its ranks): TERM, then KILL after ``grace`` s."""
+    for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            proc.wait(timeout=wait)
+            if sig == signal.SIGTERM:  # the leader is gone; make sure its group is too
+                os.killpg(proc.pid, signal.SIGKILL)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+        except (ProcessLookupError, PermissionError):
+            return
 
 
 #: How often (s) a run's output is read for its progress bar.
@@ -137,8 +203,7 @@ def _wait(proc: subprocess.Popen, timeout: float | None, stdout: Path, progress)
             if shown:
                 _feed(progress, out.read())
     except BaseException:
-        proc.kill()
-        proc.wait()
+        _kill_group(proc)
         raise
 
 

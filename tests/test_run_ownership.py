@@ -1,0 +1,202 @@
+"""One owner per run and every end recorded, whoever runs it: `dem column` commands hold the run's
+lock and record their failures as campaign tasks do; a result whose outputs are gone is set aside
+and redone; a timeout, Ctrl-C or SIGTERM ends LIGGGHTS's whole process group; an attempt that ends
+(or dies) stays in the run's history.  The stand-in LIGGGHTS binary (tests/fake_liggghts.py)."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import fake_liggghts
+from dem.campaign import prepare_task, spec_json
+from dem.campaign.driver import lost_task
+from dem.errors import Terminated
+from dem.liggghts import column
+from dem.liggghts.protocol import column_spec
+from dem.liggghts.runner import LiggghtsRunError, execute, stop_all
+from dem.store import RunDir
+
+TINY = {"t_prep": 0.0667, "t_settle": 0.02, "t_rest": 0.0333, "ramp_periods": 2, "column_height": 0.005,
+        "tube_diameter": 0.018, "plate_half_width": 0.04}
+
+
+@pytest.fixture
+def fake(tmp_path, monkeypatch):
+    exe = fake_liggghts.install(tmp_path / "bin")
+    log = tmp_path / "fake.log"
+    monkeypatch.setenv("DEM_LIGGGHTS", str(exe))
+    monkeypatch.setenv("FAKE_LIGGGHTS_LOG", str(log))
+    monkeypatch.delenv("DEM_TEMPLATES", raising=False)
+    return log
+
+
+def starts(log: Path) -> int:
+    return sum(line.startswith("start") for line in log.read_text().splitlines()) if log.exists() else 0
+
+
+def wait_for(predicate, timeout=30.0) -> bool:
+    end = time.time() + timeout
+    while time.time() < end:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie (exited, not yet reaped by its parent) is not running
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def spec(seed=5):
+    return column_spec(0.3, seed, "quick", **TINY)
+
+
+def test_a_column_command_records_its_failure_and_its_history(tmp_path, fake, monkeypatch):
+    monkeypatch.setenv("FAKE_LIGGGHTS_FAIL", "prep-")
+    with pytest.raises(LiggghtsRunError, match="exited with code 1"):
+        column.prepare(spec(), tmp_path / "runs")
+    run = RunDir(next((tmp_path / "runs").glob("prep-*")))
+    failed = run.failure()
+    assert failed["type"] == "LiggghtsRunError" and failed["step"] == "prepare: execute" and failed["exit_code"] == 1
+    assert run.state()["state"] == "failed" and "exited with code 1" in run.state()["reason"]
+    assert not (run.path / "running.json").exists()
+    monkeypatch.delenv("FAKE_LIGGGHTS_FAIL")
+    res = column.prepare(spec(), tmp_path / "runs")  # the retry succeeds; the first failure stays in the history
+    assert res["software"]["mpi_procs"] == 1 and res["outputs"] == ["column.restart"]
+    assert run.failure() is None and run.state()["state"] == "done"
+    assert [a["outcome"] for a in run.attempts()] == ["failed", "done"]
+    assert run.attempts()[0]["exit_code"] == 1 and "traceback" not in run.attempts()[0]
+
+
+def test_a_result_without_its_outputs_is_not_done_and_is_redone(tmp_path, fake):
+    root = tmp_path / "runs"
+    first = column.prepare(spec(), root)
+    run = RunDir(first["run_dir"])
+    (run.path / "column.restart").unlink()
+    assert run.state() == {"state": "pending", "reason": "result.json without its outputs; will be redone",
+                           "run_dir": str(run.path)}
+    again = column.prepare(spec(), root)
+    assert starts(fake) == 2 and (run.path / "column.restart").exists() and run.state()["state"] == "done"
+    assert again["wall_seconds"] != first["wall_seconds"]
+    invalid = list(run.path.glob("result.invalid-*.json"))
+    assert len(invalid) == 1 and json.loads(invalid[0].read_text())["bodies"] == first["bodies"]
+
+
+def test_a_finished_run_is_taken_without_the_binary(tmp_path, fake, monkeypatch):
+    root = tmp_path / "runs"
+    column.prepare(spec(), root)
+    monkeypatch.setenv("DEM_LIGGGHTS", str(tmp_path / "no-such-binary"))
+    rec = prepare_task(spec_json(spec()), str(root))
+    assert rec["status"] == "done" and not (Path(rec["run_dir"]) / "failed.json").exists()
+    assert column.prepare(spec(), root)["bodies"] == 6
+
+
+def test_a_process_that_died_holding_a_run_is_kept_in_its_history(tmp_path, fake):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stage = column.Preparation(spec(), tmp_path / "runs")
+    run = stage.run_dir()
+    (run.path / "running.json").write_text(json.dumps({"host": "here", "pid": dead.pid, "since": 1.0, "beat": 2.0}))
+    stage.run(run)
+    assert [(a["outcome"], a.get("pid")) for a in run.attempts()][0] == ("vanished", dead.pid)
+    assert [a["outcome"] for a in run.attempts()][1:] == ["done"]
+
+
+def test_a_second_owner_waits_for_the_first_and_takes_its_result(tmp_path, fake, monkeypatch):
+    monkeypatch.setenv("FAKE_LIGGGHTS_SLEEP", "1.0")
+    root = tmp_path / "runs"
+    out, told = {}, []
+    first = threading.Thread(target=lambda: out.setdefault("first", column.prepare(spec(), root)))
+    first.start()
+    assert wait_for(lambda: any(root.glob("prep-*/running.json")))
+    second = column.prepare(spec(), root, on_wait=told.append)
+    first.join(30)
+    assert starts(fake) == 1 and second == out["first"]
+    assert told and told[0]["pid"] == os.getpid()
+
+
+def test_a_timeout_ends_the_whole_process_group(tmp_path):
+    """A binary that leaves a child (as mpirun leaves its ranks) loses both at the timeout."""
+    exe = tmp_path / "liggghts"
+    exe.write_text("#!/bin/sh\ncase \"$1\" in -h) echo 'LIGGGHTS (Version FAKE)'; exit 0;; esac\n"
+                   "sleep 300 &\necho $! > child.pid\nwait\n")
+    exe.chmod(0o755)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "deck.in").write_text("")
+    with pytest.raises(LiggghtsRunError, match="timed out after 1 s") as err:
+        execute(run, "deck.in", str(exe), timeout=1.0)
+    assert err.value.returncode is None and err.value.signal == "SIGTERM"
+    child = int((run / "child.pid").read_text())
+    assert wait_for(lambda: not alive(child), 10)
+
+
+def test_stop_all_interrupts_the_runs_of_other_threads(tmp_path, fake, monkeypatch):
+    monkeypatch.setenv("FAKE_LIGGGHTS_HOLD", "prep-")
+    root = tmp_path / "runs"
+    raised = []
+
+    def work():
+        try:
+            column.prepare(spec(), root)
+        except BaseException as exc:  # noqa: B036 - the interruption is what is tested
+            raised.append(exc)
+
+    t = threading.Thread(target=work)
+    t.start()
+    assert wait_for(lambda: any(root.glob("prep-*/fake_holding")))
+    held = next(root.glob("prep-*"))
+    pid = int((held / "fake_holding").read_text())
+    stop_all(Terminated("terminated by signal 15 (SIGTERM)"))
+    t.join(30)
+    assert len(raised) == 1 and isinstance(raised[0], Terminated)
+    assert not alive(pid)
+    run = RunDir(held)
+    assert run.failure() is None and [a["outcome"] for a in run.attempts()] == ["interrupted"]
+    assert run.state()["state"] == "pending" and "interrupted (Terminated" in run.state()["reason"]
+
+
+def test_sigterm_of_a_column_command_exits_143_and_leaves_no_liggghts(tmp_path, fake):
+    env = {**os.environ, "FAKE_LIGGGHTS_HOLD": "prep-"}
+    root = tmp_path / "runs"
+    sets = [a for k, v in TINY.items() for a in ("--set", f"{k}={v}")]
+    proc = subprocess.Popen([sys.executable, "-m", "dem.cli", "column", "prepare", "--lw", "0.3", "--seed", "5",
+                             "--no-progress", "--root", str(root), *sets], env=env, stderr=subprocess.PIPE, text=True)
+    assert wait_for(lambda: any(root.glob("prep-*/fake_holding")), 60)
+    held = next(root.glob("prep-*"))
+    pid = int((held / "fake_holding").read_text())
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143 and err.strip().splitlines() == [
+        "dem: terminated (SIGTERM); finished results are kept, rerun to resume"]
+    assert wait_for(lambda: not alive(pid), 10)
+    assert [a["outcome"] for a in RunDir(held).attempts()] == ["interrupted"]
+
+
+def test_a_lost_task_is_a_failed_record_unless_its_run_is_held(tmp_path):
+    import fcntl
+
+    run = RunDir.init(tmp_path, "prep", {"k": 1})
+    rec = lost_task(run.path, None, RuntimeError("KilledWorker: worker died"))
+    assert rec == {"status": "failed", "run_dir": str(run.path),
+                   "error": "the task was lost: RuntimeError: KilledWorker: worker died"}
+    assert run.state() == {"state": "failed", "reason": rec["error"], "run_dir": str(run.path)}
+    other = RunDir.init(tmp_path, "prep", {"k": 2})
+    with open(other.path / "run.lock", "a") as fh:  # someone runs it: their record, not ours
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        assert lost_task(other.path, 2.0, RuntimeError("x"))["gamma"] == 2.0
+    assert other.failure() is None
+    assert lost_task(tmp_path / "never-made", 3.0, RuntimeError("x"))["status"] == "failed"
