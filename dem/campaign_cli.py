@@ -1,11 +1,28 @@
 """``dem campaign``: run and inspect campaigns (see dem.campaign)."""
 from __future__ import annotations
 
+import argparse
 import os
+import re
 import sys
 from pathlib import Path
 
 from .errors import InputError
+
+
+#: What a SLURM partition name and a time limit may be: they are written into a job script, so
+#: nothing else (a newline, a quote, a ';') may reach it.
+PARTITION = re.compile(r"[A-Za-z0-9_.,-]{1,100}")
+TIME = re.compile(r"(\d{1,3}-)?\d{1,4}(:\d{2}){0,2}")
+
+
+def slurm_word(option: str, pattern):
+    def parse(text: str) -> str:
+        if not pattern.fullmatch(text):
+            raise argparse.ArgumentTypeError(f"must match {pattern.pattern}, got {text!r}")
+        return text
+    parse.__name__ = option
+    return parse
 
 
 def add_parser(sub) -> None:
@@ -29,8 +46,10 @@ def add_parser(sub) -> None:
             p.add_argument("--no-progress", action="store_true", help="no progress bar")
         if name == "sbatch":
             p.add_argument("--out", default=None, help="script path (default ROOT/submit.sh)")
-            p.add_argument("--partition", default=None, help="SLURM partition")
-            p.add_argument("--time", default="24:00:00", help="time limit per run (default 24:00:00)")
+            p.add_argument("--partition", default=None, type=slurm_word("--partition", PARTITION),
+                           help="SLURM partition (letters, digits, '_', '-', '.', ',')")
+            p.add_argument("--time", default="24:00:00", type=slurm_word("--time", TIME),
+                           help="time limit per run, [D-]HH:MM:SS, MM or MM:SS (default 24:00:00)")
         if name == "task":
             p.add_argument("--index", type=int, required=True, help="task index (preparations first)")
         if name == "report":
@@ -42,8 +61,11 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from .campaign import CampaignSpec, campaign_status, format_status, run_campaign
 
-    if getattr(args, "workers", None) is not None and args.workers < 1:
-        raise InputError(f"workers must be an integer >= 1, got {args.workers}")
+    most = 4 * (os.cpu_count() or 1)
+    if getattr(args, "workers", None) is not None and not 1 <= args.workers <= most:
+        raise InputError(f"workers must be an integer in [1, {most}] (4 per core), got {args.workers}")
+    if getattr(args, "scheduler", None) is not None and not args.scheduler.strip():
+        raise InputError("--scheduler must be an address such as tcp://HOST:8786, got an empty string")
     if args.campaign_command == "compare":
         from .campaign import compare_campaigns
 

@@ -131,6 +131,14 @@ def test_a_retried_failure_shows_as_running(tmp_path):
     ("seed = 300", "seed must be in [0, 250]"), ("preset = 1", "preset must be a string"),
     ("replicas = inf", "replicas must be an integer"), ("seed = nan", "seed must be an integer"),
     ("gammas = [nan]", "gamma must be in (0, 10]"),
+    ("gammas = [2.0, 3.0, 2.0]", "gammas must not repeat a value (each Gamma is one run per fill), got 2 twice"),
+    ("shapes = [0.4, 0.4]", "shapes must not repeat a particle (its runs would be counted twice): 0.4 and 0.4"),
+    ('shapes = [0.4, {shape = "u", lw = 0.4}]', "shapes must not repeat a particle"),
+    ('name = "../../escaped"', "name must be 1 to 100 letters"), ('name = ""', "name must be 1 to 100 letters"),
+    ("name = 123", "name must be a string"), ('name = "a;b c"', "name must be 1 to 100 letters"),
+    ('store = ""', "store must be a non-empty path"),
+    ('t_collapse_at = {"2.0" = true}', "t_collapse_at: '2.0' = True is not gamma = seconds"),
+    ('t_collapse_at = {"2.0" = "40"}', "is not gamma = seconds"),
 ])
 def test_badly_typed_spec_keys_are_one_line_errors(tmp_path, line, needle):
     base = {"name": '"t"', "shapes": "[0.4]", "gammas": "[2.0]"}

@@ -110,6 +110,8 @@ def run_main(argv, capsys):
     ("youngs=-5", "youngs"), ("youngs=abc", "youngs"), ("restitution=0", "restitution"), ("restitution=2", "restitution"),
     ("friction=-1", "friction"), ("dt_fraction=5", "dt_fraction"), ("ramp_periods=abc", "ramp_periods"),
     ("ramp_periods=2.5", "ramp_periods"), ("bogus=1", "bogus"), ("tube_diameter=0.001", "tube_diameter"),
+    ("t_prep=1e300", "t_prep must be in (0, 1e5] s"),
+    ("t_prep=3e4", "t_prep must be at most 2.752e+04 s (2^31 - 1 time steps"),  # LIGGGHTS's limit for one run
 ])
 def test_bad_settings_stop_the_command_before_anything_is_written(setting, name, tmp_path, capsys):
     for command in (["prepare"], ["collapse", "--gamma", "2"]):
@@ -129,10 +131,21 @@ def test_bad_settings_stop_the_command_before_anything_is_written(setting, name,
     (["--gamma", "2", "--collapse-set", "tangential=sticky"], "tangential must be one of"),
     (["--gamma", "2", "--collapse-set", "plate_half_width=0.03"], "plate_half_width must be >= the preparation's"),
     (["--gamma", "2", "--timeout", "-1"], "timeout must be"), (["--gamma", "2", "--timeout", "nan"], "timeout must be"),
+    (["--gamma", "2", "--liggghts", ""], "--liggghts must name a LIGGGHTS binary"),
+    (["--gamma", "2", "--liggghts", "/no/such/liggghts"], "LIGGGHTS binary '/no/such/liggghts' not found"),
 ])
 def test_bad_collapse_arguments_write_nothing(args, needle, tmp_path, capsys):
     code, err = run_main(["column", "collapse", "--lw", "0.4", *args, "--root", str(tmp_path / "runs")], capsys)
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert not any((tmp_path / "runs").glob("prep-*"))
+
+
+def test_an_empty_dem_liggghts_is_an_error_not_a_fall_back(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("DEM_LIGGGHTS", "")
+    code, err = run_main(["column", "prepare", "--lw", "0.4", "--root", str(tmp_path / "runs")], capsys)
+    assert code == 2 and err.strip() == ("dem: error: $DEM_LIGGGHTS is set but empty: name a LIGGGHTS binary, "
+                                         "or unset it to use PATH")
+    assert not (tmp_path / "runs").exists()
     assert not (tmp_path / "runs").exists()
 
 
@@ -180,8 +193,13 @@ def test_campaign_material_table_and_flat_keys_agree(tmp_path):
 def test_zero_workers_and_a_missing_mc_table_are_errors(tmp_path, capsys):
     spec = tmp_path / "p.toml"
     spec.write_text(SPEC)
-    for argv, needle in ((["campaign", "run", str(spec), "--workers", "0"], "workers must be an integer >= 1"),
-                         (["campaign", "report", str(spec), "--mc", str(tmp_path / "none.csv")], "none.csv")):
+    for argv, needle in ((["campaign", "run", str(spec), "--workers", "0"], "workers must be an integer in [1, "),
+                         (["campaign", "run", str(spec), "--workers", "100000"], "(4 per core), got 100000"),
+                         (["campaign", "run", str(spec), "--scheduler", ""], "--scheduler must be an address"),
+                         (["campaign", "report", str(spec), "--mc", str(tmp_path / "none.csv")], "none.csv"),
+                         # what reaches a job script is a plain word: no newline, quote or ';'
+                         (["campaign", "sbatch", str(spec), "--time", "1:00\nrm -rf ~"], "argument --time: must match"),
+                         (["campaign", "sbatch", str(spec), "--partition", "a;b"], "argument --partition: must match")):
         code, err = run_main(argv + ["--root", str(tmp_path / "runs")], capsys)
         assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
         assert not (tmp_path / "runs").exists()

@@ -7,8 +7,10 @@ which record length.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +24,7 @@ from ..liggghts.rundirs import collapse_dir, prepare_dir
 SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "t_collapse_at",
              "tube_removal", "overrides", "collapse_overrides", "store"}
 MAX_SHAPES = 10_000  # entries a {start, stop, step} range may expand to
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,99}")  # a campaign's name: safe in paths and job scripts
 
 
 @dataclass
@@ -75,7 +78,7 @@ class CampaignSpec:
             raise InputError(f"shapes must be a list (of l/w values or shape tables) or {{start, stop, step}}, "
                              f"got {shapes!r}")
         shapes = [float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else x for x in shapes]
-        spec = cls(name=str(data["name"]), shapes=shapes, gammas=_typed(data, "gammas", list),
+        spec = cls(name=_typed(data, "name", str), shapes=shapes, gammas=_typed(data, "gammas", list),
                    preset=_typed(data, "preset", str, "quick"), f=_typed(data, "f", float, 30.0),
                    replicas=_typed(data, "replicas", int, 1), seed=_typed(data, "seed", int, 1),
                    t_collapse=_typed(data, "t_collapse", float),
@@ -88,8 +91,17 @@ class CampaignSpec:
         return spec
 
     def validate(self) -> None:
+        if not (isinstance(self.name, str) and NAME.fullmatch(self.name)):
+            raise InputError(f"name must be 1 to 100 letters, digits, '_', '-', '.' or '+' starting with a letter "
+                             f"or digit (it names the store and the report), got {self.name!r}")
+        if self.store is not None and not (isinstance(self.store, str) and self.store.strip()):
+            raise InputError(f"store must be a non-empty path, got {self.store!r}")
         if not self.shapes or not self.gammas:
             raise InputError("shapes and gammas must not be empty")
+        repeated = sorted({g for g in self.gammas if self.gammas.count(g) > 1})
+        if repeated:
+            raise InputError(f"gammas must not repeat a value (each Gamma is one run per fill), got "
+                             f"{', '.join(f'{g:g}' for g in repeated)} twice or more")
         if self.replicas < 1:
             raise InputError(f"replicas must be >= 1, got {self.replicas}")
         for g in self.gammas:
@@ -103,8 +115,19 @@ class CampaignSpec:
                 raise InputError(f"t_collapse_at[{g:g}] must be > 0 s, got {t!r}")
         check_tube_removal(self.tube_removal)
         collapse_set = self.collapse_set()
+        seen = {}
         for lw, shape in self.particles():  # validates lw, the shapes, f, preset and every override
-            with_collapse_overrides(self.column(lw, 0, shape), collapse_set)
+            cs = self.column(lw, 0, shape)
+            with_collapse_overrides(cs, collapse_set)
+            key = json.dumps(cs.normalised(), sort_keys=True, default=str)
+            if key in seen:
+                raise InputError(f"shapes must not repeat a particle (its runs would be counted twice): "
+                                 f"{seen[key]!r} and {self._entry(lw, shape)!r} are the same")
+            seen[key] = self._entry(lw, shape)
+
+    @staticmethod
+    def _entry(lw: float, shape: dict):
+        return lw if not shape else {**shape, "lw": lw}
 
     def particles(self) -> list[tuple[float, dict]]:
         """``(lw, shape)`` of each entry of ``shapes``: a number is a u at that l/w ({});
@@ -187,12 +210,15 @@ def _typed(data: dict, key: str, kind, default=None):
 
 
 def _records(table) -> dict:
-    """``t_collapse_at`` of a spec: {"1.5" = 40.0} as {1.5: 40.0}."""
+    """``t_collapse_at`` of a spec: {"1.5" = 40.0} as {1.5: 40.0} (the seconds must be numbers:
+    true or "40" is refused)."""
     if not isinstance(table, dict):
         raise InputError(f"t_collapse_at must be a table of gamma = seconds, got {table!r}")
     out = {}
     for k, v in table.items():
         try:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise TypeError
             out[float(k)] = float(v)
         except (TypeError, ValueError):
             raise InputError(f"t_collapse_at: {k!r} = {v!r} is not gamma = seconds") from None

@@ -254,7 +254,12 @@ class Stage:
         every failure is recorded in the directory (``failed.json``, ``attempts.jsonl``) before
         it propagates.  ``run``: the directory :meth:`run_dir` gave, if the caller has it."""
         if run is None:
-            run = self.run_dir()
+            self.check()
+            root, prefix, params = self.location()
+            at = RunDir.at(root, prefix, params)
+            if not at.path.is_dir():  # a run that would be new: the binary is found before anything is written
+                resolve_binary(self.binary)
+            run = at.ensure(params)
         done = self.finished(run)
         if done is not None:
             return done

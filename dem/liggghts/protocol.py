@@ -29,6 +29,10 @@ TUBE_REMOVALS = ("instant", "lift", "kept")
 FREQ_RANGE = (1.0, 1000.0)
 
 
+#: The most steps one LIGGGHTS `run` command takes (a 32-bit count).
+MAX_RUN_STEPS = 2**31 - 1
+
+
 @dataclass(frozen=True)
 class Material:
     """Contact and bulk properties (Hertz-Mindlin with tangential history)."""
@@ -103,6 +107,11 @@ class ColumnSpec:
         if self.plate_half_width < self.tube_diameter:
             raise InputError(f"plate_half_width must be >= the tube diameter {self.tube_diameter:g} m, "
                              f"got {self.plate_half_width:g}")
+        for key in ("t_prep", "t_collapse", "t_topup", "t_settle", "t_rest"):  # LIGGGHTS's `run N` takes N < 2^31
+            most = (MAX_RUN_STEPS - (self.ramp_periods + 1) * self.steps_per_period) * self.dt
+            if getattr(self, key) > most:
+                raise InputError(f"{key} must be at most {most:.4g} s (2^31 - 1 time steps of {self.dt:.3g} s, "
+                                 f"LIGGGHTS's limit for one run), got {getattr(self, key):g}")
         m, plain = self.material, Material()
         if m.normal == "hertz":
             for key in ("hooke_velocity", "kt_over_kn"):
@@ -285,10 +294,10 @@ PARAMS: tuple[Param, ...] = (
     Param("f", float, "Hz", f"({FREQ_RANGE[0]:g}, {FREQ_RANGE[1]:g}]", "vibration frequency"),
     Param("gamma_prep", float, "g", f"({GAMMA_RANGE[0]:g}, {GAMMA_RANGE[1]:g}]",
           "peak acceleration of the in-tube shaking, Gamma = A omega^2 / g"),
-    Param("t_prep", float, "s", "(0, inf)", "in-tube shaking after the ramp"),
-    Param("t_collapse", float, "s", "(0, inf)", "free-standing vibration after the ramp (a collapse's record)"),
-    Param("t_settle", float, "s", "[0, inf)", "settling after the last wave of the pour"),
-    Param("t_rest", float, "s", "[0, inf)", "rest after the shaking, before the restart is written"),
+    Param("t_prep", float, "s", "(0, 1e5]", "in-tube shaking after the ramp"),
+    Param("t_collapse", float, "s", "(0, 1e5]", "free-standing vibration after the ramp (a collapse's record)"),
+    Param("t_settle", float, "s", "[0, 1e5]", "settling after the last wave of the pour"),
+    Param("t_rest", float, "s", "[0, 1e5]", "rest after the shaking, before the restart is written"),
     Param("ramp_periods", int, "periods", "[1, 1000]", "linear amplitude ramp at the start of every vibration"),
     Param("stop_fraction", float, "", "[0, 1)", "a collapse stops once h/h0 falls below this (0: never early)"),
     Param("chunk_periods", int, "periods", "[1, 1000]", "how often the stop rule is checked"),
@@ -297,7 +306,7 @@ PARAMS: tuple[Param, ...] = (
     Param("phi_prep", float, "", "[0, 0.6]", "> 0: pour the bodies that fill column_height at this packing fraction"),
     Param("height_tolerance", float, "", "[0, 0.5]", "> 0: top up until the height is within this fraction of "
                                                      "column_height"),
-    Param("t_topup", float, "s", "(0, inf)", "shaking after each top-up"),
+    Param("t_topup", float, "s", "(0, 1e5]", "shaking after each top-up"),
     Param("max_topups", int, "", "[0, 20]", "at most this many top-ups"),
     Param("prep_dump_periods", int, "periods", "[0, 1000000]", "> 0: a frame of the preparation every this many "
                                                                "periods"),

@@ -48,7 +48,14 @@ class LiggghtsOutputError(LiggghtsError):
 
 
 def resolve_binary(binary: str | None = None) -> str:
-    candidate = binary or os.environ.get("DEM_LIGGGHTS") or "liggghts"
+    """The LIGGGHTS binary's path: ``binary`` (--liggghts), else ``$DEM_LIGGGHTS``, else ``liggghts``
+    on PATH.  An empty name is an error, never a silent fall-back to another binary."""
+    env = os.environ.get("DEM_LIGGGHTS")
+    if binary is not None and not str(binary).strip():
+        raise BinaryNotFound("--liggghts must name a LIGGGHTS binary, got an empty string")
+    if binary is None and env is not None and not env.strip():
+        raise BinaryNotFound("$DEM_LIGGGHTS is set but empty: name a LIGGGHTS binary, or unset it to use PATH")
+    candidate = binary or env or "liggghts"
     path = shutil.which(candidate)
     if path is None:
         raise BinaryNotFound(f"LIGGGHTS binary {candidate!r} not found: give --liggghts, set $DEM_LIGGGHTS, "
