@@ -109,12 +109,34 @@ def shape_table(tidy, f: float):
 
 
 
+#: The columns of a Monte Carlo sweep's table.csv that a report draws beside the DEM columns.
+MC_COLUMNS = ("lw", "phi_f_mean", "N_mean")
+
+
+def read_mc_table(path):
+    """A Monte Carlo sweep's ``table.csv`` (``dem mc sweep``), checked: readable CSV with the
+    :data:`MC_COLUMNS` as numbers; anything else is a one-line InputError naming ``--mc``."""
+    import pandas as pd
+
+    try:
+        mc = pd.read_csv(path)
+    except (OSError, ValueError, UnicodeDecodeError) as exc:  # pandas' parser errors are ValueErrors
+        raise InputError(f"--mc {path}: not a readable CSV table ({type(exc).__name__}: {exc})") from None
+    missing = [c for c in MC_COLUMNS if c not in mc]
+    if missing or mc.empty:
+        raise InputError(f"--mc {path}: not a Monte Carlo sweep's table.csv (needs the columns "
+                         f"{', '.join(MC_COLUMNS)} and a row; missing {', '.join(missing) or 'rows'})")
+    bad = [c for c in MC_COLUMNS if not pd.api.types.is_numeric_dtype(mc[c])]
+    if bad:
+        raise InputError(f"--mc {path}: the columns {', '.join(bad)} must be numbers")
+    return mc
+
+
 def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: int, mc_table=None) -> Path:
     """A campaign's report in the directory ``rep``: collapses.parquet/.csv (``tidy``, from
     :func:`collapse_table`), shapes.csv (:func:`shape_table`), figures and index.md.  ``name``,
     ``preset``, ``f``, ``gammas``, ``replicas``: the campaign's, for the text; ``mc_table``: a
     Monte Carlo sweep's table.csv to show beside the DEM columns."""
-    import pandas as pd
 
     from dem.theory import PAPER
 
@@ -122,11 +144,11 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
     from .fits import weighted_peak
 
     rep = Path(rep)
+    mc = read_mc_table(mc_table) if mc_table is not None else None  # before anything is rewritten
     io.write_with(rep / "collapses.parquet", lambda tmp: tidy.to_parquet(tmp, index=False))
     io.write_csv(rep / "collapses.csv", tidy)
     shapes = shape_table(tidy, f)
     io.write_csv(rep / "shapes.csv", shapes)
-    mc = pd.read_csv(mc_table) if mc_table is not None else None
     figs = []
     if "shape" not in tidy:
         tidy = tidy.assign(shape="u")

@@ -248,3 +248,23 @@ def test_a_spec_is_rebuilt_from_its_record(make):
     spec = make()
     record = json.loads(json.dumps(spec.normalised()))
     assert spec_of_record(record) == spec
+
+
+def test_a_report_or_comparison_that_is_refused_writes_nothing(tmp_path, capsys):
+    spec = tmp_path / "p.toml"
+    spec.write_text(SPEC)
+    root = tmp_path / "runs"
+    code, err = run_main(["campaign", "report", str(spec), "--root", str(root)], capsys)
+    assert code == 2 and "no finished collapses to report" in err and not root.exists()
+    code, err = run_main(["campaign", "compare", str(spec), "--out", str(tmp_path / "study")], capsys)
+    assert code == 2 and "no finished collapses in any of" in err and not (tmp_path / "study").exists()
+    (tmp_path / "notmc.csv").write_text("a,b\n1,2\n")
+    code, err = run_main(["campaign", "report", str(spec), "--root", str(root), "--mc", str(tmp_path / "notmc.csv")],
+                         capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "not a Monte Carlo sweep's table.csv (needs the columns lw, phi_f_mean, N_mean" in err
+    report = tmp_path / "report"
+    (report).mkdir()
+    (report / "index.md").write_text("a campaign's report\n")
+    code, err = run_main(["campaign", "compare", str(spec), "--out", str(report)], capsys)
+    assert code == 2 and "holds a campaign report" in err and (report / "index.md").read_text() == "a campaign's report\n"

@@ -28,12 +28,14 @@ def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
     root = Path(root)
     if mc_table is not None and not Path(mc_table).is_file():
         raise InputError(f"mc: {mc_table}: no such file (a Monte Carlo sweep's table.csv)")
-    # campaigns sharing a store each get their own report
-    rep = io.ensure_writable_dir(root / ("report" if root.name == spec.name else f"report-{spec.name}"),
-                                 option="report directory")
+    if mc_table is not None:
+        reports.read_mc_table(mc_table)  # a table that is not a sweep's is refused before anything is written
     tidy = collect_results(spec, root)
     if tidy.empty:
         raise InputError(f"{root}: no finished collapses to report (run the campaign first)")
+    # campaigns sharing a store each get their own report
+    rep = io.ensure_writable_dir(root / ("report" if root.name == spec.name else f"report-{spec.name}"),
+                                 option="report directory")
     return reports.write_report(rep, tidy, spec.name, spec.preset, spec.f, spec.gammas, spec.replicas, mc_table)
 
 
@@ -44,7 +46,9 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
 
     from postprocess import reports
 
-    out = io.ensure_writable_dir(Path(out), option="--out")
+    out = Path(out)
+    if (out / "index.md").exists() and not (out / "study.csv").exists():  # a campaign's report, not a study's
+        raise InputError(f"--out {out}: holds a campaign report (index.md without study.csv); give another directory")
     roots = roots or [None] * len(specs)
     campaigns = []
     for spec, root in zip(specs, roots):
@@ -58,4 +62,7 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
                     prep_wall.setdefault(row["lw"], []).append(wall)
         campaigns.append({"name": spec.name, "settings": spec.settings(), "store": root, "f": spec.f, "tidy": tidy,
                           "prep_wall": prep_wall})
+    if all(c["tidy"].empty for c in campaigns):  # refused before --out is made
+        raise InputError(f"no finished collapses in any of {', '.join(c['name'] for c in campaigns)} (run them first)")
+    out = io.ensure_writable_dir(out, option="--out")
     return reports.write_study(out, campaigns)
