@@ -33,11 +33,32 @@ def positive(name: str, value, allow_zero: bool = False) -> float:
     return v
 
 
-def count(name: str, value, minimum: int = 1) -> int:
-    """``value`` as an int >= ``minimum`` (bools and floats are refused, even 3.0)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise InputError(f"{name} must be an integer >= {minimum}, got {value!r}")
+def count(name: str, value, minimum: int = 1, maximum: int | None = None) -> int:
+    """``value`` as an int >= ``minimum`` (and <= ``maximum``; bools and floats are refused, even 3.0)."""
+    if (isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum
+            or (maximum is not None and value > maximum)):
+        bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise InputError(f"{name} must be an integer {bound}, got {value!r}")
     return int(value)
+
+
+def in_range(name: str, value, lo: float, hi: float, lo_open: bool = False, unit: str = "",
+             scale: float = 1.0) -> float:
+    """``value`` as a finite float in [lo, hi] ((lo, hi] with ``lo_open``), ``lo`` and ``hi`` given in
+    units ``unit`` of ``scale``: the message names the range both ways (``(2 D, 1000 D] = (2, 1000]``)."""
+    try:
+        v = finite(name, value)
+    except InputError:
+        v = None
+    a, b = lo * scale, hi * scale
+    if v is None or not (a < v if lo_open else a <= v) or not v <= b:
+        left = "(" if lo_open else "["
+        rng = f"{left}{a:g}, {b:g}]"
+        if unit:
+            rng = f"{left}{lo:g} {unit}, {hi:g} {unit}] = {rng}"
+        got = repr(value) if v is None else f"{v:g}"
+        raise InputError(f"{name} must be a finite number in {rng}, got {got}")
+    return v
 
 
 def seed(value) -> int:

@@ -18,7 +18,7 @@ import sys
 import time
 
 from . import __version__
-from .cli_args import COUNT, SEED, add_family
+from .cli_args import COUNT, SAMPLES, SEED, add_family
 from .errors import DemError
 
 
@@ -29,11 +29,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _out_dir(text: str) -> str:
+    """An argparse type: an output directory; the empty path (which would mean the current
+    directory) is refused."""
+    if not text:
+        raise argparse.ArgumentTypeError(f"must be a non-empty directory path, got {text!r}")
+    return text
+
+
 def _add_shape(p):
     p.add_argument("--lw", type=float, default=None,
                    help="arm length over backbone width l/w, in [0, 1.3] (required, except for --shape polyline)")
-    p.add_argument("--D", type=float, default=1.0, help="rod diameter (the length unit; default 1)")
-    p.add_argument("--W", type=float, default=14.0, help="backbone length between arm centre lines (default 14 D)")
+    p.add_argument("--D", type=float, default=1.0, help="rod diameter (the length unit; default 1), in [1e-6, 1000]")
+    p.add_argument("--W", type=float, default=14.0, help="backbone length between arm centre lines, in (2 D, 1000 D] (default 14 D)")
     add_family(p, polyline=True)
 
 
@@ -53,9 +61,9 @@ def _shape_record(shape) -> dict:
 
 def _add_packing(p):
     g = p.add_argument_group("packing algorithm (defaults: the paper's, as written)")
-    g.add_argument("--height", type=float, default=None, help="insertion box height (default 52 D)")
-    g.add_argument("--lx", type=float, default=None, help="box side along x (default 52 D)")
-    g.add_argument("--ly", type=float, default=None, help="box side along y (default 52 D)")
+    g.add_argument("--height", type=float, default=None, help="insertion box height, at most 1000 D (default 52 D)")
+    g.add_argument("--lx", type=float, default=None, help="box side along x, at most 1000 D (default 52 D); lx ly height <= 1e7 D^3")
+    g.add_argument("--ly", type=float, default=None, help="box side along y, at most 1000 D (default 52 D)")
     g.add_argument("--walls", action="store_true", help="hard lateral walls instead of periodic boundaries")
     g.add_argument("--max-fail", type=int, default=10_000, help="consecutive failed insertions ending step (i)")
     g.add_argument("--rotate", type=float, default=0.0,
@@ -88,28 +96,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = mcs.add_parser("excluded-volume", help="Monte Carlo excluded volume; prints one JSON object")
     _add_shape(ev)
-    ev.add_argument("--samples", type=COUNT, default=2_000_000, help="random pairs to test (default 2e6)")
+    ev.add_argument("--samples", type=SAMPLES, default=2_000_000, help="random pairs to test (default 2e6)")
     ev.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
 
     pk = mcs.add_parser("pack", help="one packing by the paper's two-step algorithm, with entanglements")
     _add_shape(pk)
     pk.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
     pk.add_argument("--particles", type=COUNT, default=None, help="cap on the number of particles (default: saturate)")
-    pk.add_argument("--out", required=True, help="output directory")
+    pk.add_argument("--out", type=_out_dir, required=True, help="output directory")
     _add_packing(pk)
 
     sw = mcs.add_parser("sweep", help="excluded volume, packings and theory fits over a range of l/w")
-    sw.add_argument("--lw", default="0:1.3:0.036", help="START:STOP:STEP or a comma list (default 0:1.3:0.036)")
-    sw.add_argument("--D", type=float, default=1.0, help="rod diameter (default 1)")
-    sw.add_argument("--W", type=float, default=14.0, help="backbone length (default 14 D)")
+    sw.add_argument("--lw", default="0:1.3:0.036", help="START:STOP:STEP or a comma list: 1 to 10,000 distinct values in [0, 1.3] "
+                                          "(default 0:1.3:0.036)")
+    sw.add_argument("--D", type=float, default=1.0, help="rod diameter (default 1), in [1e-6, 1000]")
+    sw.add_argument("--W", type=float, default=14.0, help="backbone length, in (2 D, 1000 D] (default 14 D)")
     add_family(sw, polyline=False)
     sw.add_argument("--replicas", type=COUNT, default=3, help="packings per l/w (default 3)")
-    sw.add_argument("--samples", type=COUNT, default=2_000_000, help="excluded-volume samples per l/w (default 2e6)")
+    sw.add_argument("--samples", type=SAMPLES, default=2_000_000, help="excluded-volume samples per l/w (default 2e6)")
     sw.add_argument("--seed", type=SEED, default=0, help="random seed of the whole sweep (default 0)")
     sw.add_argument("--jobs", type=COUNT, default=None, help="worker processes (default: one per core)")
     sw.add_argument("--particles", type=COUNT, default=None, help="cap on particles per packing")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
-    sw.add_argument("--out", required=True, help="output directory (resumable)")
+    sw.add_argument("--out", type=_out_dir, required=True, help="output directory (resumable)")
     _add_packing(sw)
     from .campaign_cli import add_parser as _add_campaign
     from .column_cli import add_parser as _add_column
@@ -118,12 +127,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_campaign(sub)
 
     va = mcs.add_parser("variants", help="phi_f and <N> under each documented interpretation of the algorithm")
-    va.add_argument("--lw", default="0.144,0.34,0.72", help="l/w values (default 0.144,0.34,0.72)")
+    va.add_argument("--lw", default="0.144,0.34,0.72", help="l/w values, as for sweep (default 0.144,0.34,0.72)")
     va.add_argument("--replicas", type=COUNT, default=2, help="packings per variant and l/w (default 2)")
     va.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
     va.add_argument("--jobs", type=COUNT, default=None, help="worker processes (default: one per core)")
     va.add_argument("--no-progress", action="store_true", help="no progress bar")
-    va.add_argument("--out", required=True, help="output directory (resumable)")
+    va.add_argument("--out", type=_out_dir, required=True, help="output directory (resumable)")
     return parser
 
 
@@ -131,7 +140,7 @@ def _cmd_variants(args) -> int:
     from .sweep import parse_lw
     from .variants import run_variants
 
-    table = run_variants(args.out, parse_lw(args.lw), args.replicas, args.seed, args.jobs, not args.no_progress)
+    table = run_variants(args.out, parse_lw(args.lw, "--lw"), args.replicas, args.seed, args.jobs, not args.no_progress)
     from .variants import markdown_table
 
     print(markdown_table(table))
@@ -183,7 +192,7 @@ def _cmd_sweep(args) -> int:
     from .geometry import family_shape, shape_spec
     from .sweep import SweepSpec, parse_lw, run_sweep
 
-    lws = parse_lw(args.lw)
+    lws = parse_lw(args.lw, "--lw")
     opts = _packing_options(args)
     if args.particles is not None:
         opts["n_cap"] = args.particles

@@ -5,15 +5,18 @@ from __future__ import annotations
 import argparse
 
 
-def integer(minimum: int):
-    """An argparse type: an integer >= ``minimum`` (the error names the range; argparse names the option)."""
+def integer(minimum: int, maximum: int | None = None):
+    """An argparse type: an integer in [``minimum``, ``maximum``] (>= ``minimum`` without a maximum;
+    the error names the range; argparse names the option)."""
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             value = None
-        if value is None or value < minimum:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+        if value is None or value < minimum or (maximum is not None and value > maximum):
+            if maximum is None:
+                raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be an integer in [{minimum}, {maximum}], got {text!r}")
         return value
 
     return parse
@@ -22,10 +25,14 @@ def integer(minimum: int):
 SEED = integer(0)
 COUNT = integer(1)
 
+#: Monte Carlo samples: the kernels count them in int64 (and 10^12 pairs take days already).
+MAX_SAMPLES = 10**12
+SAMPLES = integer(1, MAX_SAMPLES)
+
 
 def add_family(p, polyline: bool) -> None:
     """The options of a particle family (--shape and its parameters); ``polyline``: offer --vertices."""
-    from .geometry import ARC_SEGMENTS, SHAPES
+    from .geometry import ARC_SEGMENTS, ARC_SEGMENTS_RANGE, SHAPES
 
     g = p.add_argument_group("shape (default: the paper's u)")
     choices = SHAPES if polyline else tuple(s for s in SHAPES if s != "polyline")
@@ -38,8 +45,9 @@ def add_family(p, polyline: bool) -> None:
     g.add_argument("--arc-angle", type=float, default=None,
                    help="c: the angle the arc subtends at its centre (the opening angle), degrees in (0, 360); "
                         "180 is a half circle")
-    g.add_argument("--arc-segments", type=int, default=None,
-                   help=f"c: number of straight segments of the arc (default {ARC_SEGMENTS})")
+    g.add_argument("--arc-segments", type=integer(*ARC_SEGMENTS_RANGE), default=None,
+                   help=f"c: number of straight segments of the arc, in [{ARC_SEGMENTS_RANGE[0]}, "
+                        f"{ARC_SEGMENTS_RANGE[1]}] (default {ARC_SEGMENTS})")
     if polyline:
         g.add_argument("--vertices", default=None,
                        help='polyline: its vertices in units of D, "x,y;x,y;..." (or x,y,z triples in one plane)')

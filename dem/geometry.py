@@ -27,6 +27,20 @@ from .errors import InputError
 #: Allowed range of the arm-to-width ratio l/w of the u-particle.
 LW_RANGE = (0.0, 1.3)
 
+#: Allowed range of the rod diameter D (the length unit).  Above, volumes of D^3 units lose
+#: meaning; below, the chains' absolute end-point tolerance (1e-9) exceeds the segments.
+D_RANGE = (1e-6, 1e3)
+
+#: Largest backbone length W, in units of D (the smallest is 2 D, exclusive).
+W_MAX = 1e3
+
+#: Largest |coordinate| of a polyline vertex, in units of D.
+VERTEX_MAX = 1e3
+
+#: Largest number of vertices of a polyline (the self-overlap check and the exact volume
+#: compare every pair of segments).
+MAX_VERTICES = 1001
+
 
 @dataclass(frozen=True)
 class Shape:
@@ -213,7 +227,8 @@ def u_particle(lw: float, D: float = 1.0, W: float = 14.0) -> Shape:
         up = np.array([0.0, l, 0.0])
         segs = np.array([[a, b], [a, a + up], [b, b + up]])
         plane = np.array([a, b - a, up])
-    com = union_volume_and_centroid(segs, D)[1]
+    V, com = union_volume_and_centroid(segs, D)
+    _check_volume(V, "lw")
     segs = segs - com
     if plane is not None:
         plane = plane.copy()
@@ -227,16 +242,27 @@ SHAPES = ("u", "z", "bent", "c", "polyline")
 #: Default number of straight segments of the ``c`` (arc) family.
 ARC_SEGMENTS = 8
 
+#: Allowed range of the number of segments of the ``c`` family (at the top, building one
+#: takes about a minute: every pair of segments is compared).
+ARC_SEGMENTS_RANGE = (2, 1000)
+
+
+def _diameter(D) -> float:
+    return checks.in_range("D", D, *D_RANGE)
+
+
+def _check_volume(V: float, what: str) -> None:
+    """Refuse a derived volume that is not a finite number > 0 (the inputs' bounds should prevent it)."""
+    if not (math.isfinite(V) and V > 0):
+        raise InputError(f"{what}: the particle's volume must be a finite number > 0, got {V!r} "
+                         f"(D must be in [{D_RANGE[0]:g}, {D_RANGE[1]:g}], lengths within {W_MAX:g} D)")
+
 
 def _family_lengths(lw, D, W):
     """Validate (lw, D, W) for every family with an l/w (the u's included); returns floats."""
     lw = checks.finite("lw", lw)
-    D = checks.finite("D", D)
-    W = checks.finite("W", W)
-    if D <= 0:
-        raise InputError(f"D must be > 0, got {D:g}")
-    if W <= 2 * D:
-        raise InputError(f"W must be > 2*D = {2 * D:g}, got {W:g}")
+    D = _diameter(D)
+    W = checks.in_range("W", W, 2.0, W_MAX, lo_open=True, unit="D", scale=D)
     lo, hi = LW_RANGE
     if not lo <= lw <= hi:
         raise InputError(f"lw must be in [{lo:g}, {hi:g}], got {lw:g}")
@@ -303,8 +329,10 @@ def c_particle(lw: float, arc_angle: float, arc_segments: int = ARC_SEGMENTS, D:
     """
     lw, D, W = _family_lengths(lw, D, W)
     arc_angle = _angle("arc_angle", arc_angle, 0.0, 360.0)
-    if isinstance(arc_segments, bool) or not isinstance(arc_segments, (int, np.integer)) or arc_segments < 2:
-        raise InputError(f"arc_segments must be an integer >= 2, got {arc_segments!r}")
+    lo, hi = ARC_SEGMENTS_RANGE
+    if (isinstance(arc_segments, bool) or not isinstance(arc_segments, (int, np.integer))
+            or not lo <= arc_segments <= hi):
+        raise InputError(f"arc_segments must be an integer in [{lo}, {hi}], got {arc_segments!r}")
     k = int(arc_segments)
     length = W * (1.0 + 2.0 * lw)
     step = math.radians(arc_angle) / k
@@ -348,9 +376,7 @@ def polyline_particle(vertices, D: float = 1.0) -> Shape:
     it (the same floating-point numbers, hence the same v_p).  Segments are
     numbered along the chain.
     """
-    D = checks.finite("D", D)
-    if D <= 0:
-        raise InputError(f"D must be > 0, got {D:g}")
+    D = _diameter(D)
     if isinstance(vertices, str):
         vertices = parse_vertices(vertices)
     v = np.array(vertices, float)
@@ -358,8 +384,14 @@ def polyline_particle(vertices, D: float = 1.0) -> Shape:
         raise InputError("vertices must be an (m, 2) or (m, 3) array")
     if len(v) < 2:
         raise InputError(f"vertices: a polyline needs at least 2 vertices, got {len(v)}")
+    if len(v) > MAX_VERTICES:
+        raise InputError(f"vertices: a polyline has 2 to {MAX_VERTICES} vertices, got {len(v)}")
     if not np.all(np.isfinite(v)):
         raise InputError("vertices must be finite numbers")
+    if np.abs(v).max() > VERTEX_MAX:
+        k, i = np.unravel_index(int(np.argmax(np.abs(v))), v.shape)
+        raise InputError(f"vertices must have coordinates in [{-VERTEX_MAX:g}, {VERTEX_MAX:g}] (units of D), "
+                         f"got {v[k, i]:g} (vertex {k})")
     given = v.tolist()
     v = v * D
     for k in range(len(v) - 1):
@@ -443,7 +475,9 @@ def _planar_shape(segs2d: np.ndarray, D: float, name: str, params: dict, what: s
             raise InputError(f"{what}: the segments do not form one open chain")
     if chain2d is None:
         _check_polyline(chain[:, :2], D, what, label)
-    com = union_volume_and_centroid(segs, D)[1]
+    V, com = union_volume_and_centroid(segs, D)
+    _check_volume(V, what)
+    com = np.array(com, float)
     com[2] = 0.0  # a planar tube is symmetric about its plane
     segs = segs - com
     chain = chain - com

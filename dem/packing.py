@@ -43,6 +43,16 @@ PAPER_BOX = 52.0
 PAPER_MAX_FAIL = 10_000
 PAPER_STEP = 0.1  # in units of D
 
+#: Largest side of the insertion box, in units of D.
+MAX_BOX = 1000.0
+#: Largest volume of the insertion box, in units of D^3 (70 paper boxes): the particle arrays are
+#: allocated for the box filled with particles (box / v_p of them), the cell lists for its cells.
+MAX_BOX_VOLUME = 1e7
+#: Largest number of sweeps of step (ii) (its history is kept, 8 bytes a sweep).
+MAX_SWEEPS = 10**7
+#: Largest count of the other integer options (they are int64 in the kernels).
+MAX_COUNT = 10**9
+
 
 class Packing(Compute):
     """A packing of identical rigid particles made by the paper's algorithm.
@@ -82,17 +92,23 @@ class Packing(Compute):
     ):
         D = shape.D
         self.shape = shape
-        self.lx = checks.positive("lx", PAPER_BOX * D if lx is None else lx)
-        self.ly = checks.positive("ly", PAPER_BOX * D if ly is None else ly)
-        self.height = checks.positive("height", PAPER_BOX * D if height is None else height)
+        box = {}
+        for name, value in (("lx", lx), ("ly", ly), ("height", height)):
+            box[name] = checks.in_range(name, PAPER_BOX * D if value is None else value, 0.0, MAX_BOX, lo_open=True,
+                                  unit="D", scale=D)
+        self.lx, self.ly, self.height = box["lx"], box["ly"], box["height"]
+        volume = self.lx * self.ly * self.height / D**3
+        if volume > MAX_BOX_VOLUME:
+            raise InputError(f"lx * ly * height must be <= {MAX_BOX_VOLUME:g} D^3 (the particle arrays and cell "
+                             f"lists grow with the box), got {volume:.4g} D^3")
         self.periodic = bool(periodic)
-        self.max_fail = checks.count("max_fail", max_fail)
-        self.n_cap = None if n_cap is None else checks.count("particles", n_cap)
+        self.max_fail = checks.count("max_fail", max_fail, maximum=MAX_COUNT)
+        self.n_cap = None if n_cap is None else checks.count("particles", n_cap, maximum=MAX_COUNT)
         self.step = checks.positive("step", step) * D
         self.rotate = checks.positive("rotate", rotate, allow_zero=True)
-        self.block = checks.count("block", block)
+        self.block = checks.count("block", block, maximum=MAX_SWEEPS)
         self.tol = checks.positive("tol", tol) * D
-        self.max_sweeps = checks.count("max_sweeps", max_sweeps)
+        self.max_sweeps = checks.count("max_sweeps", max_sweeps, maximum=MAX_SWEEPS)
         rmax = float(np.max(np.linalg.norm(shape.segments, axis=2)))
         reach = self.step + self.rotate * rmax  # largest end-point move of one trial
         if skin is None:  # 1 D, or enough to re-list every few accepted rotations

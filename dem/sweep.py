@@ -23,25 +23,49 @@ from .errors import InputError
 from .geometry import LW_RANGE, family_shape
 
 
-def parse_lw(text: str) -> list[float]:
-    """``start:stop:step`` (stop included when on the grid) or ``a,b,c``."""
+#: Most l/w values a sweep may have (a campaign spec's ranges have the same limit).
+MAX_LW_VALUES = 10_000
+
+
+def parse_lw(text: str, option: str = "lw") -> list[float]:
+    """``start:stop:step`` (stop included when on the grid) or ``a,b,c``: 1 to
+    :data:`MAX_LW_VALUES` distinct values (distinct as :func:`lw_key`, which names their files).
+    ``option`` names the parameter in the errors (the command line's ``--lw``)."""
+    n = None
     try:
         if ":" in text:
             parts = [float(p) for p in text.split(":")]
-            if len(parts) != 3:
+            if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
                 raise ValueError
             start, stop, step = parts
             if not (step > 0 and stop >= start):
                 raise ValueError
-            count = int(math.floor((stop - start) / step + 1e-9)) + 1
-            values = [round(start + k * step, 10) for k in range(count)]
+            ratio = (stop - start) / step
+            n = math.floor(ratio + 1e-9) + 1 if ratio < 1e15 else ratio  # (too many)
         else:
             values = [float(p) for p in text.split(",") if p.strip()]
     except ValueError:
-        raise InputError(f"lw must be START:STOP:STEP with STEP > 0 or a comma list, got {text!r}") from None
+        raise InputError(f"{option} must be START:STOP:STEP with STEP > 0 or a comma list, got {text!r}") from None
+    if n is not None:  # a range: counted before it is expanded
+        if n > MAX_LW_VALUES:
+            got = str(n) if isinstance(n, int) else f"{n:.4g}"
+            raise InputError(f"{option} START:STOP:STEP must give 1 to {MAX_LW_VALUES} values, got {got} "
+                             f"from {text!r}")
+        values = [round(start + k * step, 10) for k in range(n)]
+    elif len(values) > MAX_LW_VALUES:
+        raise InputError(f"{option} must have 1 to {MAX_LW_VALUES} values, got {len(values)}")
     lo, hi = LW_RANGE
     if not values or any(not (math.isfinite(v) and lo <= v <= hi) for v in values):
-        raise InputError(f"lw values must be in [{lo:g}, {hi:g}], got {text!r}")
+        raise InputError(f"{option} values must be in [{lo:g}, {hi:g}], got {text!r}")
+    seen: dict[int, float] = {}  # lw_key -> value
+    for v in values:
+        key = lw_key(v)
+        if key in seen:
+            if seen[key] == v:
+                raise InputError(f"{option} values must be distinct, got {v:g} more than once in {text!r}")
+            raise InputError(f"{option} values must differ in the first 6 decimals (l/w names the result files "
+                             f"in steps of 1e-06), got {seen[key]:.10g} and {v:.10g}")
+        seen[key] = v
     return values
 
 

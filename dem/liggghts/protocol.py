@@ -282,8 +282,8 @@ PARAMS: tuple[Param, ...] = (
     Param("seed", int, "", "[0, 250]", "seed of the pour (--seed); LIGGGHTS's prime seeds, ~7.9e6 x seed, must fit "
                                       "a 32-bit integer"),
     Param("preset", str, "", "|".join(PRESETS), "base parameter set (--preset)"),
-    Param("w", float, "m", "(0, 1]", "backbone length between the arms' centre lines"),
-    Param("d_over_w", float, "", "(0, 0.5)", "rod diameter D over w"),
+    Param("w", float, "m", "[0.001, 1]", "backbone length between the arms' centre lines"),
+    Param("d_over_w", float, "", "[0.001, 0.5)", "rod diameter D over w"),
     Param("spacing", float, "D", "[0.1, 2]", "sphere spacing along the centre line (at most 2 x section_thickness)"),
     Param("section_thickness", float, "D", "[0.2, 3]", "sphere diameter: the rod's thickness normal to the u's plane"),
     Param("section_width", float, "D", "[0.2, 3]", "the rod's width in the u's plane (>= section_thickness; wider: "
