@@ -103,6 +103,7 @@ def test_decks_rendered_from_real_specs_match_the_golden_files(tmp_path, monkeyp
     # a preparation ends on a whole vibration period (its shaking, ramp and rest are whole periods)
     io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
                                               "column_height": 0.0175, "run_dir": str(prep.path)})
+    (prep.path / "column.restart").write_text("")  # a finished preparation has its restart
     timing = json.loads((GOLDEN / "spec_timing.json").read_text())
     for case, kw in COLLAPSES.items():
         key = f"collapse_{name}_{case}"
