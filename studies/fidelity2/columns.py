@@ -112,16 +112,16 @@ def activation(tidy: pd.DataFrame, f: float) -> pd.DataFrame:
 
 
 def figure(tidy: pd.DataFrame, big: str, small: str, t_record: float, out: Path) -> None:
-    """h/h0 (phase-sampled) against t per Gamma: the big column solid, the small dashed, one
-    colour per fill; the records are shown whole, the fits' window is shaded."""
+    """h/h0 (phase-sampled) against t at each Gamma of the big column: the big column solid, the
+    small dashed, one colour per fill; the records are shown whole, the fits' window is shaded."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from postprocess.collapse import collapse_series
 
-    gammas = sorted(set(tidy.gamma))
-    fig, axes = plt.subplots(1, len(gammas), figsize=(3.4 * len(gammas), 3.0), sharey=True, squeeze=False)
+    gammas = sorted(set(tidy[tidy.column == big].gamma))  # where the two can be compared
+    fig, axes = plt.subplots(1, len(gammas), figsize=(max(4.8, 3.4 * len(gammas)), 3.2), sharey=True, squeeze=False)
     for ax, g in zip(axes[0], gammas):
         for _, r in tidy[tidy.gamma == g].sort_values(["column", "replica"]).iterrows():
             h = collapse_series(r.run_dir)
