@@ -14,8 +14,9 @@ Writes into DIR:
   lower bound), tau, beta, the floor, h/h0 at the end of the window, and the cost;
 - columns.csv: per Gamma, each column's mean and sd over its fills, and the big column minus the
   small one with Welch's 95 % interval;
-- columns_activation.csv: per column, Delta' (free intercept) and Delta (through the origin) from
-  t50, and Delta' from tau, with 95 % intervals, censored runs counted as lower bounds;
+- columns_activation.csv: per column, over the Gammas the big column has, Delta' (free intercept)
+  and Delta (through the origin) from t50, and Delta' from tau, with 95 % intervals, censored runs
+  counted as lower bounds;
 - columns_h_t.png: h/h0 (phase-sampled) against t at each Gamma, both columns, every fill.
 """
 from __future__ import annotations
@@ -164,7 +165,8 @@ def main(argv=None) -> int:
         return 0
     io.write_csv(out / "columns_collapses.csv", tidy.drop(columns=["run_dir"]))
     io.write_csv(out / "columns.csv", summary(tidy, big.name, small.name))
-    io.write_csv(out / "columns_activation.csv", activation(tidy, big.f))
+    common = tidy[tidy.gamma.isin(set(tidy[tidy.column == big.name].gamma))]  # the same Gammas for both fits
+    io.write_csv(out / "columns_activation.csv", activation(common, big.f))
     figure(tidy, big.name, small.name, t_record, out)
     print(json.dumps({"collapses": len(tidy), "t_record": t_record, "out": str(out)}))
     return 0
