@@ -233,9 +233,9 @@ class RunDir:
 
     # ------------------------------------------------------------- records
     def mark_running(self, since: float | None = None) -> float:
-        """The run starts (or a failed one is retried): it shows as running.  The previous
-        attempt's failure, and a ``running.json`` left by a process that died (the caller holds
-        the lock, so its writer is gone), go to the attempts' history first."""
+        """The run starts (or a failed one is retried): it shows as running.  A ``running.json``
+        left by a process that died (the caller holds the lock, so its writer is gone) goes to
+        the attempts' history first; the previous failure is there already."""
         left = read_record(self.path / RUNNING)
         if left is not None:
             self._attempt("vanished", None, {k: left.get(k) for k in ("host", "pid", "since", "beat")})
@@ -298,7 +298,10 @@ class RunDir:
         try:
             if running and self.path.is_dir():
                 (self.path / RUNNING).unlink(missing_ok=True)
-            self.mark_failed(error) if error is not None else self.mark_done()
+            if error is None:
+                self.mark_done()
+            else:
+                self.mark_failed(error)
         except OSError as exc:
             message = f"{message or 'done'} (and its record could not be written: {exc})"
         return message
@@ -340,19 +343,19 @@ class RunDir:
             beat = threading.Thread(target=self._beat, args=(since, stop, HEARTBEAT if heartbeat is None else heartbeat),
                                     daemon=True)
             beat.start()
-            error = None
+            error = interruption = None
             try:
                 work()
             except Exception as exc:  # every failure is a record, whatever raised it
                 error = exc
-            except BaseException as exc:
-                stop.set()
-                beat.join()
-                self.interrupted(exc)
+            except BaseException as exc:  # Ctrl-C, SIGTERM: recorded below, then it propagates
+                interruption = exc
                 raise
             finally:
                 stop.set()
-                beat.join()
+                beat.join()  # before the records: the heartbeat must not rewrite running.json after them
+                if interruption is not None:
+                    self.interrupted(interruption)
             message = self.end(error)
         if error is not None and reraise:
             raise error

@@ -1,6 +1,8 @@
 import numpy as np
 import pytest
 
+import fake_liggghts
+
 from dem.geometry import u_particle
 from dem.study import pack_study
 
@@ -15,3 +17,14 @@ def small_packing():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def fake(tmp_path, monkeypatch):
+    """The stand-in binary (tests/fake_liggghts.py) as $DEM_LIGGGHTS; returns its log file."""
+    exe = fake_liggghts.install(tmp_path / "bin")
+    log = tmp_path / "fake.log"
+    monkeypatch.setenv("DEM_LIGGGHTS", str(exe))
+    monkeypatch.setenv("FAKE_LIGGGHTS_LOG", str(log))
+    monkeypatch.delenv("DEM_TEMPLATES", raising=False)
+    return log

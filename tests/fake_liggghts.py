@@ -27,6 +27,16 @@ from pathlib import Path
 N_BODIES = 6
 
 
+def wait_for(predicate, timeout: float = 30.0, poll: float = 0.05) -> bool:
+    """For the tests that watch a run: poll ``predicate()`` until it holds (True) or ``timeout`` s pass."""
+    end = time.time() + timeout
+    while time.time() < end:
+        if predicate():
+            return True
+        time.sleep(poll)
+    return False
+
+
 def install(folder) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

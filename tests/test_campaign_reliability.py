@@ -5,7 +5,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -41,12 +40,7 @@ def liggghts_in(root: Path) -> list[int]:
 
 
 def wait_for(predicate, timeout=120):
-    end = time.time() + timeout
-    while time.time() < end:
-        if predicate():
-            return True
-        time.sleep(0.2)
-    return False
+    return fake_liggghts.wait_for(predicate, timeout, poll=0.2)
 
 
 @pytest.mark.liggghts

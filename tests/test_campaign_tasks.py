@@ -12,23 +12,11 @@ from pathlib import Path
 
 import pytest
 
-import fake_liggghts
 from campaign_specs import TINY
 from dem import campaign, io
 from dem.campaign import (LOCK, STALE_AFTER, CampaignSpec, _run_locked, _spec_json, _state, campaign_status,
                           RunDir, collapse_task, format_status, prepare_task)
 from dem.liggghts import column
-
-@pytest.fixture
-def fake(tmp_path, monkeypatch):
-    """The stand-in binary as $DEM_LIGGGHTS; returns its log file."""
-    exe = fake_liggghts.install(tmp_path / "bin")
-    log = tmp_path / "fake.log"
-    monkeypatch.setenv("DEM_LIGGGHTS", str(exe))
-    monkeypatch.setenv("FAKE_LIGGGHTS_LOG", str(log))
-    monkeypatch.delenv("DEM_TEMPLATES", raising=False)
-    return log
-
 
 def tiny(tmp_path, name="tasks"):
     path = tmp_path / f"{name}.toml"

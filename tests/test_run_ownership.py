@@ -8,12 +8,13 @@ import signal
 import subprocess
 import sys
 import threading
-import time
+import tomllib
 from pathlib import Path
 
 import pytest
 
-import fake_liggghts
+from campaign_specs import TINY as TINY_SPEC
+from fake_liggghts import wait_for
 from dem.campaign import prepare_task, spec_json
 from dem.campaign.driver import lost_task
 from dem.errors import Terminated
@@ -22,31 +23,11 @@ from dem.liggghts.protocol import column_spec
 from dem.liggghts.runner import LiggghtsRunError, execute, stop_all
 from dem.store import RunDir
 
-TINY = {"t_prep": 0.0667, "t_settle": 0.02, "t_rest": 0.0333, "ramp_periods": 2, "column_height": 0.005,
-        "tube_diameter": 0.018, "plate_half_width": 0.04}
-
-
-@pytest.fixture
-def fake(tmp_path, monkeypatch):
-    exe = fake_liggghts.install(tmp_path / "bin")
-    log = tmp_path / "fake.log"
-    monkeypatch.setenv("DEM_LIGGGHTS", str(exe))
-    monkeypatch.setenv("FAKE_LIGGGHTS_LOG", str(log))
-    monkeypatch.delenv("DEM_TEMPLATES", raising=False)
-    return log
+TINY = tomllib.loads(TINY_SPEC.format(name="own", extra=""))["overrides"]  # the campaign tests' tiny column
 
 
 def starts(log: Path) -> int:
     return sum(line.startswith("start") for line in log.read_text().splitlines()) if log.exists() else 0
-
-
-def wait_for(predicate, timeout=30.0) -> bool:
-    end = time.time() + timeout
-    while time.time() < end:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 def alive(pid: int) -> bool:

@@ -83,7 +83,7 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_remov
         prep_run = RunDir(prep["run_dir"]) if prep["run_dir"] else None
         if prep["status"] == "elsewhere":
             prep_run.wait_unlocked()
-            if prep_run.result(*column.Preparation.required) is None:
+            if column.prepared(prep_run.path) is None:
                 failed = prep_run.failure() or {}
                 return {**rec, "status": "failed", "error": "preparation did not finish elsewhere"
                         + (f": {failed['error']}" if failed.get("error") else "")}
@@ -107,9 +107,9 @@ def run_here(run, root) -> dict:
     if run.kind == "prepare":
         task = lambda: prepare_task(spec_json(run.column), str(root))  # noqa: E731
     else:
-        from ..liggghts.column import Preparation
+        from ..liggghts.column import prepared
 
-        if prep.result(*Preparation.required) is None:
+        if prepared(prep.path) is None:
             raise InputError(f"{prep.path}: preparation not finished; run its array task first")
         task = lambda: collapse_task({"status": "done", "run_dir": str(prep.path),  # noqa: E731
                                       "spec": spec_json(run.column)}, run.gamma, run.t_collapse, run.tube_removal,

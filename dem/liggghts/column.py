@@ -239,9 +239,14 @@ class Stage:
 
     def run_dir(self) -> RunDir:
         """The stage's run directory, created (or found) with its params.json, after the checks of
-        its arguments: the one place a run's identity is computed."""
+        its arguments: the one place a run's identity is computed.  Before a new directory is
+        made, the binary must be found (a finished run needs none)."""
         self.check()
-        return RunDir.init(*self.location())
+        root, prefix, params = self.location()
+        run = RunDir.at(root, prefix, params)
+        if not run.path.is_dir():
+            resolve_binary(self.binary)
+        return run.ensure(params)
 
     def finished(self, run: RunDir) -> dict | None:
         """``run``'s result record if it holds (``result.json`` and the outputs it needs), else None."""
@@ -254,12 +259,7 @@ class Stage:
         every failure is recorded in the directory (``failed.json``, ``attempts.jsonl``) before
         it propagates.  ``run``: the directory :meth:`run_dir` gave, if the caller has it."""
         if run is None:
-            self.check()
-            root, prefix, params = self.location()
-            at = RunDir.at(root, prefix, params)
-            if not at.path.is_dir():  # a run that would be new: the binary is found before anything is written
-                resolve_binary(self.binary)
-            run = at.ensure(params)
+            run = self.run_dir()
         done = self.finished(run)
         if done is not None:
             return done
@@ -378,6 +378,11 @@ def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str
                        mpi_procs=mpi_procs, progress=progress).run(on_wait=on_wait)
 
 
+def prepared(prep_dir) -> dict | None:
+    """The record of the finished preparation in ``prep_dir`` (its result.json and restart), else None."""
+    return RunDir(prep_dir).result(*Preparation.required)
+
+
 def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: dict) -> dict:
     from postprocess.vtk import read_frame
 
@@ -490,7 +495,7 @@ class Collapse(Stage):
 
     def location(self):
         """The collapse's directory, inside its preparation's, whose record it reads first."""
-        self.prep = RunDir(self.prep_dir).result(*Preparation.required)
+        self.prep = prepared(self.prep_dir)
         if self.prep is None:
             raise InputError(f"{self.prep_dir}: not a finished preparation (no result.json, or no "
                              f"{', '.join(Preparation.required)})")

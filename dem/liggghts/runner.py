@@ -34,8 +34,8 @@ class BinaryNotFound(LiggghtsError):
 
 class LiggghtsRunError(LiggghtsError):
     """LIGGGHTS exited with a non-zero status, or reported an ERROR, or timed out.  ``returncode``:
-    its exit status (None: it was killed by us at the timeout); ``signal``: the name of the
-    signal that ended it, if one did."""
+    its exit status (None: we ended it at the timeout, with SIGTERM then SIGKILL); ``signal``: the
+    name of the signal that ended it, if one did (SIGTERM for a timeout)."""
 
     def __init__(self, message: str, returncode: int | None = None, signal: str | None = None):
         super().__init__(message)
@@ -166,21 +166,22 @@ def _signal_name(number: int) -> str:
 
 
 def _kill_group(proc: subprocess.Popen, grace: float = 5.0) -> None:
-    """End ``proc`` and its process group (mpirun and its ranks): TERM, then KILL after ``grace`` s."""
-    for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, None)):
-        try:
-            os.killpg(proc.pid, sig)
-        except (ProcessLookupError, PermissionError):
-            pass
-        try:
-            proc.wait(timeout=wait)
-            if sig == signal.SIGTERM:  # the leader is gone; make sure its group is too
-                os.killpg(proc.pid, signal.SIGKILL)
-            return
-        except subprocess.TimeoutExpired:
-            continue
-        except (ProcessLookupError, PermissionError):
-            return
+    """End ``proc`` and its process group (mpirun and its ranks): TERM, then KILL after ``grace`` s
+    (the KILL goes to the group even when the leader is gone: its ranks may not be)."""
+    _signal_group(proc, signal.SIGTERM)
+    try:
+        proc.wait(timeout=grace)
+    except subprocess.TimeoutExpired:
+        pass
+    _signal_group(proc, signal.SIGKILL)
+    proc.wait()
+
+
+def _signal_group(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):  # the group is gone already
+        pass
 
 
 #: How often (s) a run's output is read for its progress bar.
