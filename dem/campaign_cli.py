@@ -9,7 +9,6 @@ from pathlib import Path
 
 from .errors import InputError
 
-
 #: What a SLURM partition name and a time limit may be: they are written into a job script, so
 #: nothing else (a newline, a quote, a ';') may reach it.
 PARTITION = re.compile(r"[A-Za-z0-9_.,-]{1,100}")
@@ -92,8 +91,10 @@ def run(args) -> int:
     if args.campaign_command == "task":
         import json as _json
 
+        from . import io
         from .campaign import run_task
 
+        io.ensure_writable_dir(root, option="--root")  # a bad store is bad input, not a failed run
         rec = run_task(spec, root, args.index)
         print(_json.dumps(rec))
         return 0 if rec["status"] == "done" else 1

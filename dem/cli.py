@@ -16,10 +16,10 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 from . import __version__
-from .cli_args import COUNT, SAMPLES, SEED, add_family
-from .errors import DemError
+from .cli_args import COUNT, SAMPLES, SEED, add_family, run_guarded
 
 
 class _Parser(argparse.ArgumentParser):
@@ -166,6 +166,7 @@ def _cmd_excluded_volume(args) -> int:
 
 def _cmd_pack(args) -> int:
     from . import io
+    from .errors import InputError
     from .packing import Packing
     from .study import pack_study, write_pack
 
@@ -174,6 +175,9 @@ def _cmd_pack(args) -> int:
     if args.particles is not None:
         opts["n_cap"] = args.particles
     Packing(shape, **opts)  # validate everything before touching the disk
+    if (Path(args.out) / "summary.json").exists():  # a finished packing is a result: never overwritten
+        raise InputError(f"--out {args.out} already holds a packing (summary.json); choose another directory, "
+                         f"or remove that one to pack again")
     out = io.ensure_writable_dir(args.out)
     t0 = time.perf_counter()
     res = pack_study(shape, seed=args.seed, **opts)
@@ -188,8 +192,8 @@ def _cmd_pack(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .packing import Packing
     from .geometry import family_shape, shape_spec
+    from .packing import Packing
     from .sweep import SweepSpec, parse_lw, run_sweep
 
     lws = parse_lw(args.lw, "--lw")
@@ -219,58 +223,23 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
-def _terminate(signum, frame):
-    from .errors import Terminated
-
-    raise Terminated(f"terminated by signal {signum} (SIGTERM)")
-
-
 def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    import signal
-    import threading
-
-    if threading.current_thread() is threading.main_thread():  # SIGTERM unwinds a run as Ctrl-C does
-        previous = signal.signal(signal.SIGTERM, _terminate)
-    else:
-        previous = None
-    try:
-        return _dispatch(args)
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+    args = build_parser().parse_args(argv)
+    return run_guarded(lambda: _dispatch(args), "dem")
 
 
 def _dispatch(args) -> int:
-    from .errors import Terminated
+    if args.command == "campaign":
+        from .campaign_cli import run as _run_campaign
 
-    try:
-        if args.command == "campaign":
-            from .campaign_cli import run as _run_campaign
+        return _run_campaign(args)
+    if args.command == "column":
+        from .column_cli import run as _run_column
 
-            return _run_campaign(args)
-        if args.command == "column":
-            from .column_cli import run as _run_column
-
-            return _run_column(args)
-        if args.command == "mc":
-            return {"excluded-volume": _cmd_excluded_volume, "pack": _cmd_pack, "sweep": _cmd_sweep,
-                    "variants": _cmd_variants}[args.mc_command](args)
-    except DemError as exc:
-        print(f"dem: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("dem: interrupted; finished results are kept, rerun to resume", file=sys.stderr)
-        return 130
-    except Terminated:
-        print("dem: terminated (SIGTERM); finished results are kept, rerun to resume", file=sys.stderr)
-        return 143
-    except BrokenPipeError:  # output piped into a reader that stopped early (`| head`): not an error
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
-        return 0
+        return _run_column(args)
+    if args.command == "mc":
+        return {"excluded-volume": _cmd_excluded_volume, "pack": _cmd_pack, "sweep": _cmd_sweep,
+                "variants": _cmd_variants}[args.mc_command](args)
     return 2
 
 

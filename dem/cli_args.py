@@ -51,3 +51,40 @@ def add_family(p, polyline: bool) -> None:
     if polyline:
         g.add_argument("--vertices", default=None,
                        help='polyline: its vertices in units of D, "x,y;x,y;..." (or x,y,z triples in one plane)')
+
+
+def run_guarded(fn, prog: str) -> int:
+    """``fn()``'s exit status, with the ends that ``dem`` and the study scripts share: bad input (any
+    DemError) is one line on stderr and exit 2, Ctrl-C exit 130, SIGTERM exit 143 (raised as
+    :class:`~dem.errors.Terminated`, so that runs unwind and are recorded as interrupted), and a
+    closed output pipe (``| head``) exit 0."""
+    import os
+    import signal
+    import sys
+    import threading
+
+    from .errors import DemError, Terminated
+
+    def terminate(signum, frame):
+        raise Terminated(f"terminated by signal {signum} (SIGTERM)")
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        return fn()
+    except DemError as exc:  # Terminated is not one
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; finished results are kept, rerun to resume", file=sys.stderr)
+        return 130
+    except Terminated:
+        print(f"{prog}: terminated (SIGTERM); finished results are kept, rerun to resume", file=sys.stderr)
+        return 143
+    except BrokenPipeError:  # output piped into a reader that stopped early: not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

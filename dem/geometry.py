@@ -27,6 +27,10 @@ from .errors import InputError
 #: Allowed range of the arm-to-width ratio l/w of the u-particle.
 LW_RANGE = (0.0, 1.3)
 
+#: Smallest l/w other than 0: the resolution of the l/w that names result files (1e-6).  Shorter
+#: arms are not a shape but round-off (the chains' end-point tolerance is 1e-9 of the particle).
+LW_MIN_NONZERO = 1e-6
+
 #: Allowed range of the rod diameter D (the length unit).  Above, volumes of D^3 units lose
 #: meaning; below, the chains' absolute end-point tolerance (1e-9) exceeds the segments.
 D_RANGE = (1e-6, 1e3)
@@ -263,10 +267,14 @@ def _family_lengths(lw, D, W):
     lw = checks.finite("lw", lw)
     D = _diameter(D)
     W = checks.in_range("W", W, 2.0, W_MAX, lo_open=True, unit="D", scale=D)
-    lo, hi = LW_RANGE
-    if not lo <= lw <= hi:
-        raise InputError(f"lw must be in [{lo:g}, {hi:g}], got {lw:g}")
+    if not lw_allowed(lw):
+        raise InputError(f"lw must be {LW_RANGE[0]:g} or in [{LW_MIN_NONZERO:g}, {LW_RANGE[1]:g}], got {lw:g}")
     return lw, D, W
+
+
+def lw_allowed(lw: float) -> bool:
+    """Whether ``lw`` is an allowed l/w: 0 (a rod), or in [LW_MIN_NONZERO, LW_RANGE[1]]."""
+    return math.isfinite(lw) and (lw == LW_RANGE[0] or LW_MIN_NONZERO <= lw <= LW_RANGE[1])
 
 
 def _angle(name, value, lo, hi):
@@ -470,7 +478,7 @@ def _planar_shape(segs2d: np.ndarray, D: float, name: str, params: dict, what: s
     elif len(segs) == 1:
         chain = segs[0]
     else:
-        chain = _chain_order(segs, 1e-9 * max(1.0, np.abs(segs).max()))
+        chain = _chain_order(segs, _chain_tolerance(segs, D))
         if chain is None:
             raise InputError(f"{what}: the segments do not form one open chain")
     if chain2d is None:
@@ -577,6 +585,12 @@ def paper_volume_formula(lw: float, D: float = 1.0, W: float = 14.0) -> float:
     return math.pi * r * r * (2 * lw * W + W + 4.0 / 3.0 * r)
 
 
+def _chain_tolerance(segments: np.ndarray, D: float) -> float:
+    """How close two segment ends must be to be joined: 1e-9 of the particle's size (its largest
+    coordinate, or D), so that the tolerance scales with D."""
+    return 1e-9 * max(D, float(np.abs(segments).max()))
+
+
 def _chain_order(segments: np.ndarray, tol: float):
     """Order the segments into one open chain of points, or return None."""
     n = len(segments)
@@ -633,7 +647,7 @@ def union_volume_and_centroid(segments: np.ndarray, D: float) -> tuple[float, np
     if len(segments) == 1:  # a sphero-cylinder (or a sphere when L = 0)
         L = float(np.linalg.norm(segments[0, 1] - segments[0, 0]))
         return spherocylinder_volume(L, D), segments[0].mean(axis=0)
-    chain = _chain_order(segments, 1e-9 * max(1.0, np.abs(segments).max()))
+    chain = _chain_order(segments, _chain_tolerance(segments, D))
     if chain is None:
         raise NotImplementedError("exact volume: the segments must form one open chain")
     if _closed_form_valid(chain, r):

@@ -20,11 +20,14 @@ import pandas as pd
 
 from . import checks, io, theory
 from .errors import InputError
-from .geometry import LW_RANGE, family_shape
-
+from .geometry import LW_MIN_NONZERO, LW_RANGE, family_shape, lw_allowed
 
 #: Most l/w values a sweep may have (a campaign spec's ranges have the same limit).
 MAX_LW_VALUES = 10_000
+
+#: Most packings in one sweep (l/w values x replicas): ~a day of packing on two cores at the
+#: paper's settings; more is a cluster's job, split over sweeps.
+MAX_PACKINGS = 100_000
 
 
 def parse_lw(text: str, option: str = "lw") -> list[float]:
@@ -54,9 +57,9 @@ def parse_lw(text: str, option: str = "lw") -> list[float]:
         values = [round(start + k * step, 10) for k in range(n)]
     elif len(values) > MAX_LW_VALUES:
         raise InputError(f"{option} must have 1 to {MAX_LW_VALUES} values, got {len(values)}")
-    lo, hi = LW_RANGE
-    if not values or any(not (math.isfinite(v) and lo <= v <= hi) for v in values):
-        raise InputError(f"{option} values must be in [{lo:g}, {hi:g}], got {text!r}")
+    if not values or not all(lw_allowed(v) for v in values):
+        raise InputError(f"{option} values must be {LW_RANGE[0]:g} or in [{LW_MIN_NONZERO:g}, {LW_RANGE[1]:g}], "
+                         f"got {text!r}")
     seen: dict[int, float] = {}  # lw_key -> value
     for v in values:
         key = lw_key(v)
@@ -91,7 +94,7 @@ class SweepSpec:
     def validate(self) -> None:
         for lw in self.lws:
             family_shape(lw, self.D, self.W, self.shape)  # raises InputError with the parameter's name
-        checks.count("replicas", self.replicas)
+        checks.count("replicas", self.replicas, maximum=max(1, MAX_PACKINGS // max(1, len(self.lws))))
         checks.count("samples", self.samples)
         checks.seed(self.seed)
 

@@ -8,6 +8,7 @@ phi_f (both pile-height definitions), the bulk-slab fraction and <N>.
 from __future__ import annotations
 
 import json
+
 import numpy as np
 import pandas as pd
 
@@ -29,7 +30,7 @@ VARIANTS = [
 def run_variants(out, lws=(0.144, 0.34, 0.72), replicas: int = 2, seed: int = 0, jobs: int | None = None,
                  progress: bool = True) -> pd.DataFrame:
     """Run (or resume) every variant at every l/w; returns the table."""
-    seed, jobs, replicas = checks.seed(seed), checks.jobs(jobs), checks.count("replicas", replicas)
+    seed, jobs, replicas = checks.seed(seed), checks.jobs(jobs), checks.count("replicas", replicas, maximum=1000)
     out = io.ensure_writable_dir(out)
     points = io.ensure_writable_dir(out / "points")
     tasks, done = [], []

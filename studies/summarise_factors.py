@@ -86,4 +86,6 @@ def main(root: str, out: str) -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    from dem.cli_args import run_guarded
+
+    sys.exit(run_guarded(lambda: main(*sys.argv[1:3]) or 0, Path(__file__).name))

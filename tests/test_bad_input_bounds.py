@@ -175,7 +175,8 @@ def test_a_non_finite_derived_volume_is_refused(monkeypatch):
     ("variants", "0.1,0.3,0.1", ("--lw values must be distinct", "0.1 more than once")),
     ("sweep", "0.3,0.3000001", ("--lw values must differ in the first 6 decimals", "0.3 and 0.3000001")),
     ("sweep", "0:0.001:1e-7", ("--lw START:STOP:STEP must give 1 to 10000 values",)),
-    ("sweep", "0:0.00001:1e-7", ("--lw values must differ in the first 6 decimals",)),
+    ("sweep", "0.1:0.10001:1e-7", ("--lw values must differ in the first 6 decimals",)),
+    ("sweep", "0:0.00001:1e-7", ("--lw values must be 0 or in [1e-06, 1.3]",)),
 ])
 def test_lw_lists_are_bounded_and_distinct(command, lw, fragments, tmp_path, capsys):
     out = tmp_path / "o"
@@ -199,3 +200,56 @@ def test_an_empty_out_is_an_error(command, tmp_path, monkeypatch, capsys):
     code, err = run_main(["mc", *command, "--out", ""], capsys)
     assert_one_line(code, err, "argument --out", "must be a non-empty directory path", "''")
     assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------ 8. the smallest l/w
+@pytest.mark.parametrize("lw", ["1e-11", "9e-7", "-1e-300"])
+def test_a_tiny_nonzero_lw_is_an_error(lw, capsys):
+    code, err = run_main(["mc", "excluded-volume", f"--lw={lw}", "--samples", "100"], capsys)
+    assert_one_line(code, err, "lw must be 0 or in [1e-06, 1.3]")
+
+
+def test_the_smallest_nonzero_lw_builds_a_u_at_every_diameter():
+    """Arms of 1e-6 w are a u whose volume is the rod's plus its two short arms (the chain tolerance
+    scales with D, so a small D still joins the arms to the backbone)."""
+    for D, W in ((1.0, 14.0), (1e-6, 14e-6), (1000.0, 1e6)):
+        s = u_particle(geometry.LW_MIN_NONZERO, D=D, W=W)
+        rod = geometry.spherocylinder_volume(W, D)
+        assert len(s.segments) == 3
+        assert rod < s.volume < rod * (1 + 1e-5)
+    assert parse_lw("0,1e-6") == [0.0, 1e-6]
+    with pytest.raises(InputError, match=r"^--lw values must be 0 or in \[1e-06, 1.3\]"):
+        parse_lw("0,1e-7", "--lw")
+
+
+# ------------------------------------------------------------------ 9. replicas
+@pytest.mark.parametrize("command, lw, value, fragment", [
+    ("sweep", "0.3", "100000000000", "replicas must be an integer in [1, 100000]"),
+    ("sweep", "0.3,0.4", "50001", "replicas must be an integer in [1, 50000]"),
+    ("variants", "0.3", "1001", "replicas must be an integer in [1, 1000]"),
+])
+def test_replicas_are_bounded(command, lw, value, fragment, tmp_path, capsys):
+    out = tmp_path / "o"
+    code, err = run_main(["mc", command, "--lw", lw, "--replicas", value, "--out", str(out)], capsys)
+    assert_one_line(code, err, fragment)
+    assert not out.exists()
+
+
+# ------------------------------------------------------------- 10. results kept
+def test_pack_never_overwrites_a_finished_packing(tmp_path, capsys):
+    out = tmp_path / "p"
+    assert run_main(["mc", "pack", "--lw", "0.3", "--particles", "4", "--out", str(out)], capsys)[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    code, err = run_main(["mc", "pack", "--lw", "0.5", "--particles", "5", "--seed", "9", "--out", str(out)], capsys)
+    assert_one_line(code, err, f"--out {out} already holds a packing (summary.json)")
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_a_task_whose_root_is_a_file_is_bad_input(tmp_path, capsys):
+    from campaign_specs import write_spec
+
+    root = tmp_path / "store"
+    root.write_text("not a store")
+    code, err = run_main(["campaign", "task", str(write_spec(tmp_path)), "--root", str(root), "--index", "0"], capsys)
+    assert_one_line(code, err, "--root", "is not a directory")
+    assert root.read_text() == "not a store"

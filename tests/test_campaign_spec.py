@@ -5,11 +5,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from campaign_specs import write_spec
 
 from dem.campaign import CampaignSpec
 from dem.errors import InputError
-
-from campaign_specs import write_spec
 
 
 @pytest.mark.parametrize("shapes, expected", [
@@ -43,9 +42,14 @@ def test_bad_shape_ranges_are_one_line_errors(tmp_path, shapes, match):
 
 @pytest.mark.parametrize("extra, match", [
     ("bogus = 1", "unknown column parameter"),
+    ('phi_prep = "0.195"', "phi_prep must be a number in"),
+    ('youngs = "1e8"', "youngs must be a number in"),
+    ('friction = "0.7"', "friction must be a number in"),
 ])
 def test_bad_overrides_are_input_errors(tmp_path, extra, match):
-    with pytest.raises(InputError, match=match):
+    """A TOML string is not a number, even one that reads as a number ("1e8")."""
+    with pytest.raises(InputError, match=re.escape(match) + ("" if "unknown" in match else
+                                                             r".*got the string '.*' \(write it without quotes\)$")):
         CampaignSpec.from_toml(write_spec(tmp_path, "x", extra))
 
 
@@ -129,6 +133,8 @@ def test_a_retried_failure_shows_as_running(tmp_path):
     ('f = "fast"', "f must be a number"), ('gammas = ["x"]', "gammas must be a list of numbers"),
     ("shapes = 0.4", "shapes must be a list"), ("overrides = 3", "overrides must be a table"),
     ("seed = 300", "seed must be in [0, 250]"), ("preset = 1", "preset must be a string"),
+    ("replicas = 252", "replicas must be an integer in [1, 250] (seed + replicas - 1 <= 250"),
+    ("replicas = 100000000000", "replicas must be an integer in [1, 250]"),
     ("replicas = inf", "replicas must be an integer"), ("seed = nan", "seed must be an integer"),
     ("gammas = [nan]", "gamma must be in (0, 10]"),
     ("gammas = [2.0, 3.0, 2.0]", "gammas must not repeat a value (each Gamma is one run per fill), got 2 twice"),

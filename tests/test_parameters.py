@@ -77,15 +77,18 @@ def test_every_parameter_accepts_the_value_the_table_allows(p):
                                                             else {p.name: default})
 
 
-def test_overrides_take_strings_numbers_and_a_material_table():
-    over = parse_overrides({"youngs": "1e8", "t_prep": 5, "ramp_periods": 4.0, "material": {"friction": 0.3}})
+def test_overrides_take_numbers_set_strings_and_a_material_table():
+    over = parse_overrides({"youngs": 1e8, "t_prep": 5, "ramp_periods": 4.0, "material": {"friction": 0.3}})
     assert over == {"material": {"youngs": 1e8, "friction": 0.3}, "t_prep": 5.0, "ramp_periods": 4}
     assert isinstance(over["ramp_periods"], int)
+    assert parse_overrides(["youngs=1e8", "ramp_periods = 4"]) == {"material": {"youngs": 1e8}, "ramp_periods": 4}
     spec = column_spec(0.4, preset="paper", friction=0.8)  # flat material keys refine the preset's material
     assert spec.material.youngs == 1e8 and spec.material.friction == 0.8
     for items, match in (([" youngs"], "KEY=VALUE"), (["bogus=1"], "unknown column parameter 'bogus'"),
                          (["frction=0.2"], "did you mean friction"), (["lw=0.3"], "set it with --lw"),
                          ({"restitution": True}, "restitution must be a number"),
+                         ({"youngs": "1e8"}, "youngs must be a number .* got the string '1e8'"),
+                         ({"material": {"friction": "0.3"}}, "friction must be a number .* got the string '0.3'"),
                          ({"material": {"t_prep": 1.0}}, "t_prep is not a material parameter")):
         with pytest.raises(InputError, match=match):
             parse_overrides(items)

@@ -48,3 +48,28 @@ def test_column_comparison_leaves_censored_t50_out_of_the_means_and_differences(
     # tau is not censored with t50: all three big fills count
     assert row.big_tau_fit_mean == pytest.approx(np.mean([1.0, 1.5, 5.0])) and row.big_fills == 3
     assert math.isnan(row.beta_diff_p)  # identical betas: no spread, no p
+
+
+@pytest.mark.parametrize("script, args", [
+    ("studies/fidelity2/columns.py", ["missing.toml", "missing2.toml", "--out", "o"]),
+    ("studies/fidelity2/analyse.py", ["missing.toml", "--out", "o"]),
+    ("studies/fidelity2/hypotheses.py", ["missing.toml", "missing2.toml", "--out", "o"]),
+    ("studies/fidelity/creep.py", ["missing.toml"]),
+])
+def test_a_study_script_given_a_missing_spec_says_so_in_one_line(script, args, tmp_path):
+    import subprocess
+
+    out = subprocess.run([sys.executable, str(ROOT / script), *args], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 2, out.stderr
+    assert out.stderr == f"{Path(script).name}: error: campaign spec missing.toml: no such file\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_shape_comparison_given_no_report_says_so_in_one_line(tmp_path):
+    import subprocess
+
+    out = subprocess.run([sys.executable, str(ROOT / "studies/shapes/dem_compare.py"), "nowhere", "--mc", "m",
+                          "--out", "o"], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 2, out.stderr
+    assert out.stderr == "dem_compare.py: error: report nowhere: no collapses.csv (write it with `dem campaign report`)\n"
+    assert list(tmp_path.iterdir()) == []

@@ -14,8 +14,8 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 
 from ..errors import InputError
-from ..store import as_floats
 from ..geometry import LW_RANGE, SHAPES, make_shape, parse_vertices, shape_spec
+from ..store import as_floats
 
 #: Gravitational acceleration, m/s^2 (Gamma = A omega^2 / G; the decks' ``fix gravity``).
 G = 9.81
@@ -274,12 +274,15 @@ def _number(value) -> float | None:
         return None
 
 
+#: The largest seed of a pour: LIGGGHTS's prime seeds, ~7.9e6 x seed, must fit a 32-bit integer.
+SEED_MAX = 250
+
 #: Every column parameter (the fields of ColumnSpec and Material), in one table: ``--set``,
 #: campaign ``[overrides]``, the presets, ColumnSpec.validate() and the table in docs/dem.md
 #: (:func:`parameter_table`) all go by it.  Ranges come from physics and from LIGGGHTS.
 PARAMS: tuple[Param, ...] = (
     Param("lw", float, "", f"[{LW_RANGE[0]:g}, {LW_RANGE[1]:g}]", "arm length over backbone length, l/w (--lw)"),
-    Param("seed", int, "", "[0, 250]", "seed of the pour (--seed); LIGGGHTS's prime seeds, ~7.9e6 x seed, must fit "
+    Param("seed", int, "", f"[0, {SEED_MAX}]", "seed of the pour (--seed); LIGGGHTS's prime seeds, ~7.9e6 x seed, must fit "
                                       "a 32-bit integer"),
     Param("preset", str, "", "|".join(PRESETS), "base parameter set (--preset)"),
     Param("w", float, "m", "[0.001, 1]", "backbone length between the arms' centre lines"),
@@ -344,7 +347,8 @@ def parse_overrides(items) -> dict:
     naming the key, the value and the range.
     """
     pairs = []  # (key, value, given inside a material table)
-    if isinstance(items, dict):
+    typed = isinstance(items, dict)  # a mapping's values carry their type; --set's are all strings
+    if typed:
         for key, value in items.items():
             if key == "material" and isinstance(value, Material):
                 value = asdict(value)
@@ -369,6 +373,9 @@ def parse_overrides(items) -> dict:
                              + "; `dem column params` lists them")
         if in_material and not p.material:
             raise InputError(f"{key} is not a material parameter (set it outside the material table)")
+        if typed and p.kind is not str and isinstance(value, str):  # TOML has numbers: "30" is a slip
+            raise InputError(f"{key} must be {'an integer' if p.kind is int else 'a number'} in {p.span}, "
+                             f"got the string {value!r} (write it without quotes)")
         if p.material:
             out.setdefault("material", {})[key] = p.parse(value)
         else:

@@ -10,6 +10,7 @@ Usage: python studies/fidelity/creep.py SPEC.toml ...
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 from scipy import stats
@@ -51,4 +52,6 @@ def main(paths: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    from dem.cli_args import run_guarded
+
+    sys.exit(run_guarded(lambda: main(sys.argv[1:]) or 0, Path(__file__).name))

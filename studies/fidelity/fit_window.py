@@ -8,6 +8,7 @@ table.  Usage: python studies/fidelity/fit_window.py SPEC.toml ... > table.md
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -39,4 +40,6 @@ def main(paths: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    from dem.cli_args import run_guarded
+
+    sys.exit(run_guarded(lambda: main(sys.argv[1:]) or 0, Path(__file__).name))

@@ -24,8 +24,8 @@ import pandas as pd
 
 from dem import io
 from dem.campaign import CampaignSpec, campaign_status
-from postprocess.collapse import load_collapse
 from dem.liggghts.poses import column_entanglement, fit_poses
+from postprocess.collapse import load_collapse
 from postprocess.vtk import read_frame
 
 
@@ -351,4 +351,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from dem.cli_args import run_guarded
+
+    sys.exit(run_guarded(main, Path(__file__).name))

@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
 from analyse import surface_share
+
 from dem import io
 from dem.campaign import CampaignSpec, campaign_status
 from postprocess.fits import welch_difference
@@ -173,4 +173,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from dem.cli_args import run_guarded
+
+    sys.exit(run_guarded(main, Path(__file__).name))

@@ -127,4 +127,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from dem.cli_args import run_guarded
+
+    sys.exit(run_guarded(main, Path(__file__).name))

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from dem import io
+from dem.errors import InputError
 from postprocess.fits import welch_difference
 
 
@@ -146,7 +147,10 @@ def main(argv=None) -> int:
     ap.add_argument("--mc", required=True)
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
-    collapses = pd.read_csv(Path(args.report) / "collapses.csv")
+    table_path = Path(args.report) / "collapses.csv"
+    if not table_path.is_file():
+        raise InputError(f"report {args.report}: no collapses.csv (write it with `dem campaign report`)")
+    collapses = pd.read_csv(table_path)
     collapses = collapses.assign(family=collapses["shape"].map(family))
     mc = mc_members(collapses, Path(args.mc))
     out = io.ensure_writable_dir(args.out, option="--out")
@@ -158,4 +162,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from dem.cli_args import run_guarded
+
+    sys.exit(run_guarded(main, Path(__file__).name))
