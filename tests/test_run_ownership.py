@@ -181,3 +181,46 @@ def test_a_lost_task_is_a_failed_record_unless_its_run_is_held(tmp_path):
         assert lost_task(other.path, 2.0, RuntimeError("x"))["gamma"] == 2.0
     assert other.failure() is None
     assert lost_task(tmp_path / "never-made", 3.0, RuntimeError("x"))["status"] == "failed"
+
+
+RANK_STAND_IN = ("#!/bin/sh\ncase \"$1\" in -h) echo 'LIGGGHTS (Version FAKE)'; exit 0;; esac\n"
+                 "echo $$ > rank$OMPI_COMM_WORLD_RANK.pid\nexec sleep 300\n")
+
+
+def _mpi_run(tmp_path):
+    exe = tmp_path / "liggghts"
+    exe.write_text(RANK_STAND_IN)
+    exe.chmod(0o755)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "deck.in").write_text("")
+    return exe, run
+
+
+def _rank_pids(run) -> list[int]:
+    files = [run / f"rank{r}.pid" for r in (0, 1)]
+    assert wait_for(lambda: all(f.exists() and f.read_text().strip() for f in files), 60)
+    return [int(f.read_text()) for f in files]
+
+
+@pytest.mark.liggghts  # Open MPI's mpirun comes with Debian's liggghts
+def test_mpirun_passes_the_term_of_a_dead_owner_on_to_its_ranks(tmp_path):
+    """A run's owner killed outright (SIGKILL: no cleanup of its own runs) still leaves no rank
+    behind: the kernel sends mpirun a TERM (pdeathsig), and mpirun ends its ranks."""
+    exe, run = _mpi_run(tmp_path)
+    owner = subprocess.Popen([sys.executable, "-c", "import sys; from dem.liggghts.runner import execute; "
+                              "execute(sys.argv[1], 'deck.in', sys.argv[2], mpi_procs=2)", str(run), str(exe)])
+    ranks = _rank_pids(run)
+    assert all(alive(pid) for pid in ranks)
+    owner.kill()
+    owner.wait(10)
+    assert wait_for(lambda: not any(alive(pid) for pid in ranks), 30), "an MPI rank outlived its owner"
+
+
+@pytest.mark.liggghts
+def test_a_timeout_under_mpirun_ends_every_rank(tmp_path):
+    exe, run = _mpi_run(tmp_path)
+    with pytest.raises(LiggghtsRunError, match="timed out after 3 s"):
+        execute(run, "deck.in", str(exe), timeout=3.0, mpi_procs=2)
+    ranks = [int((run / f"rank{r}.pid").read_text()) for r in (0, 1)]
+    assert wait_for(lambda: not any(alive(pid) for pid in ranks), 10)
