@@ -23,7 +23,9 @@ def add_parser(sub) -> None:
         p.add_argument("--lw", type=float, default=None, help="l/w in [0, 1.3] (required, except for --shape polyline)")
         add_family(p, polyline=True)
         p.add_argument("--seed", type=int, default=1, help="seed of the pour (default 1)")
-        p.add_argument("--preset", default="quick", help="quick (laptop, qualitative) or paper (cluster)")
+        p.add_argument("--preset", default="quick",
+                       help="quick (laptop, qualitative), protocol (the quick column, the experiment's 20 s "
+                            "preparation) or paper (the experiment's column; cluster)")
         p.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="override a column parameter, e.g. youngs=1e8, friction=0.3, t_prep=5; every "
                             "parameter with its unit and allowed range: `dem column params` (or docs/dem.md)")

@@ -271,3 +271,19 @@ def test_a_report_or_comparison_that_is_refused_writes_nothing(tmp_path, capsys)
     (report / "index.md").write_text("a campaign's report\n")
     code, err = run_main(["campaign", "compare", str(spec), "--out", str(report)], capsys)
     assert code == 2 and "holds a campaign report" in err and (report / "index.md").read_text() == "a campaign's report\n"
+
+
+def test_the_protocol_preset_is_item_1s_protocol():
+    """The promoted preset prepares the column exactly as part II's item 1 did (studies/fidelity2/
+    protocol.toml: the quick preset with the experiment's preparation), with item 1's 20 s records."""
+    from dem.campaign import CampaignSpec
+
+    item1 = CampaignSpec.from_toml(Path(__file__).resolve().parent.parent / "studies/fidelity2/protocol.toml")
+    campaign = item1.column(0.4, 0).normalised()
+    preset = column_spec(0.4, 1, "protocol").normalised()
+    assert preset.pop("t_collapse") == item1.t_collapse == 20.0
+    campaign.pop("t_collapse")
+    assert campaign.pop("preset") == "quick" and preset.pop("preset") == "protocol"
+    assert preset == campaign
+    quick = column_spec(0.4, 1, "quick")
+    assert (quick.t_prep, quick.phi_prep) == (0.3, 0.0)  # the quick preset stays the fast one

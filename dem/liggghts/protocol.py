@@ -198,6 +198,19 @@ PRESETS: dict[str, dict] = {
     # the defaults of ColumnSpec; its time step, 0.2 Rayleigh times: t50, tau and the floor agree
     # with 0.1 within the replica spread at half the cost (docs/dem-validity.md, "Time step")
     "quick": {"dt_fraction": 0.2},
+    # the quick column with the experiment's preparation: 20 s of shaking at Gamma = 2 to the target
+    # height, and 20 s records.  Part II's item 1 (docs/dem-validity.md, "The whole of item 1"): against
+    # quick's 0.3 s it doubles tau, brings a Gamma dependence (Delta' 4.25 [2.80, 5.70] against 1.18
+    # [-1.21, 3.79]) and sets the aspect ratio to the experiment's; it costs ~1,200 core-s per preparation
+    "protocol": {
+        "dt_fraction": 0.2,
+        "t_prep": 20.0,
+        "t_collapse": 20.0,
+        "phi_prep": 0.195,
+        "height_tolerance": 0.05,
+        "t_topup": 2.0,
+        "prep_dump_periods": 15,
+    },
     # the experiment's column and protocol; E = 1e8 Pa (closer to steel than 1e7, which lets the
     # column slump further at Gamma = 1.5: docs/dem-validity.md, "Stiffness"), time step 0.1
     "paper": {
