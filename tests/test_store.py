@@ -6,7 +6,7 @@ import pytest
 
 from dem.errors import InputError
 from dem.liggghts import deck
-from dem.liggghts.protocol import column_spec
+from dem.liggghts.protocol import column_spec, parse_overrides
 from dem.liggghts.rundirs import collapse_dir, collapse_params, prepare_dir, prepare_params
 from dem.store import param_hash
 
@@ -41,9 +41,11 @@ def test_pinned_run_names():
     assert prepare_dir("r", spec).name == PINNED["overrides"][0]
     contacts = {"windows": [[0.5, 0.2]], "every": 50}
     assert param_hash(collapse_params(PINNED["overrides"][0], 3.0, 2.0, 10, "kept", contacts)) == PINNED["overrides"][1]
-    # the same through a campaign's overrides (strings, flat material keys)
-    assert prepare_dir("r", column_spec(0.15, 3, friction="0.3", rolling_friction=0.1, spacing=0.5, phi_prep=0.2,
+    # the same through a campaign's overrides (flat material keys; --set's strings)
+    assert prepare_dir("r", column_spec(0.15, 3, friction=0.3, rolling_friction=0.1, spacing=0.5, phi_prep=0.2,
                                         height_tolerance=0.05)).name == PINNED["overrides"][0]
+    flags = ["friction=0.3", "rolling_friction=0.1", "spacing=0.5", "phi_prep=0.2", "height_tolerance=0.05"]
+    assert prepare_dir("r", column_spec(0.15, 3, **parse_overrides(flags))).name == PINNED["overrides"][0]
 
 
 def override(tmp_path, name="tpl", comment="# an override\n"):
