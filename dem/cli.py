@@ -39,7 +39,7 @@ def _out_dir(text: str) -> str:
 
 def _add_shape(p):
     p.add_argument("--lw", type=float, default=None,
-                   help="arm length over backbone width l/w, in [0, 1.3] (required, except for --shape polyline)")
+                   help="arm length over backbone width l/w, in 0 or [1e-6, 1.3] (required, except for --shape polyline)")
     p.add_argument("--D", type=float, default=1.0, help="rod diameter (the length unit; default 1), in [1e-6, 1000]")
     p.add_argument("--W", type=float, default=14.0, help="backbone length between arm centre lines, in (2 D, 1000 D] (default 14 D)")
     add_family(p, polyline=True)
@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_packing(pk)
 
     sw = mcs.add_parser("sweep", help="excluded volume, packings and theory fits over a range of l/w")
-    sw.add_argument("--lw", default="0:1.3:0.036", help="START:STOP:STEP or a comma list: 1 to 10,000 distinct values in [0, 1.3] "
+    sw.add_argument("--lw", default="0:1.3:0.036", help="START:STOP:STEP or a comma list: 1 to 10,000 distinct values in 0 or [1e-6, 1.3] "
                                           "(default 0:1.3:0.036)")
     sw.add_argument("--D", type=float, default=1.0, help="rod diameter (default 1), in [1e-6, 1000]")
     sw.add_argument("--W", type=float, default=14.0, help="backbone length, in (2 D, 1000 D] (default 14 D)")

@@ -20,7 +20,7 @@ def add_parser(sub) -> None:
     for name, helptext in (("prepare", "prepare (or reuse) a column for l/w, seed and preset"),
                            ("collapse", "prepare if needed, then collapse the column at each Gamma")):
         p = cs.add_parser(name, help=helptext)
-        p.add_argument("--lw", type=float, default=None, help="l/w in [0, 1.3] (required, except for --shape polyline)")
+        p.add_argument("--lw", type=float, default=None, help="l/w in 0 or [1e-6, 1.3] (required, except for --shape polyline)")
         add_family(p, polyline=True)
         p.add_argument("--seed", type=int, default=1, help="seed of the pour (default 1)")
         p.add_argument("--preset", default="quick",

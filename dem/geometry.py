@@ -31,8 +31,8 @@ LW_RANGE = (0.0, 1.3)
 #: arms are not a shape but round-off (the chains' end-point tolerance is 1e-9 of the particle).
 LW_MIN_NONZERO = 1e-6
 
-#: Allowed range of the rod diameter D (the length unit).  Above, volumes of D^3 units lose
-#: meaning; below, the chains' absolute end-point tolerance (1e-9) exceeds the segments.
+#: Allowed range of the rod diameter D (the length unit): the scales at which the particles are
+#: built and checked (tests/test_bad_input_bounds.py builds them at both ends).
 D_RANGE = (1e-6, 1e3)
 
 #: Largest backbone length W, in units of D (the smallest is 2 D, exclusive).

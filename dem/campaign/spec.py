@@ -11,22 +11,14 @@ import json
 import math
 import os
 import re
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import tomllib
-
 from .. import checks
 from ..errors import InputError
-from ..liggghts.protocol import (
-    SEED_MAX,
-    check_gamma,
-    check_tube_removal,
-    collapse_overrides,
-    column_spec,
-    parse_overrides,
-    with_collapse_overrides,
-)
+from ..liggghts.protocol import (SEED_MAX, check_gamma, check_tube_removal, collapse_overrides, column_spec,
+                                 parse_overrides, with_collapse_overrides)
 from ..liggghts.rundirs import collapse_dir, prepare_dir
 
 SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "t_collapse_at",
@@ -110,10 +102,10 @@ class CampaignSpec:
         if repeated:
             raise InputError(f"gammas must not repeat a value (each Gamma is one run per fill), got "
                              f"{', '.join(f'{g:g}' for g in repeated)} twice or more")
-        top = SEED_MAX - self.seed  # replica r is prepared with seed + r, and a pour's seed is at most SEED_MAX
-        if not 1 <= self.replicas <= max(top + 1, 1):
-            raise InputError(f"replicas must be an integer in [1, {max(top + 1, 1)}] (seed + replicas - 1 <= "
-                             f"{SEED_MAX}, the largest pour seed), got {self.replicas} with seed {self.seed}")
+        most = max(SEED_MAX - self.seed + 1, 1)  # replica r is prepared with seed + r <= SEED_MAX
+        if not 1 <= self.replicas <= most:
+            raise InputError(f"replicas must be an integer in [1, {most}] (seed + replicas - 1 <= {SEED_MAX}, "
+                             f"the largest pour seed), got {self.replicas} with seed {self.seed}")
         for g in self.gammas:
             check_gamma(g)
         if self.t_collapse is not None and not (math.isfinite(self.t_collapse) and self.t_collapse > 0):
