@@ -7,6 +7,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 from .cli_args import COUNT, add_family
 from .errors import InputError
+from .liggghts.checkpoint import CHECKPOINT_SECONDS
 
 RESULT_KEYS = ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
                "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir")
@@ -50,6 +51,9 @@ def add_parser(sub) -> None:
                                 "column): f, friction, wall_friction, tube_friction, restitution, "
                                 "rolling_friction, tangential; e.g. tangential=no_history, f=15")
             p.add_argument("--jobs", type=COUNT, default=2, help="collapses run side by side (default 2)")
+            p.add_argument("--checkpoint-every", type=float, default=CHECKPOINT_SECONDS, metavar="SECONDS",
+                           help="simulated seconds between a collapse's checkpoints, from which an interrupted "
+                                f"collapse resumes when run again (default {CHECKPOINT_SECONDS:g}; 0: none)")
     add_fit_parser(cs)
     cs.add_parser("params", help="the column parameters (--set KEY=VALUE): type, unit, allowed range, presets")
 
@@ -142,13 +146,14 @@ def run(args) -> int:
     gammas = list(dict.fromkeys(gammas))  # a Gamma given twice is one run
     for g in gammas:
         check_gamma(g)
-    from .liggghts.column import _contact_windows
+    from .liggghts.column import _contact_windows, check_checkpoint_every
     from .liggghts.protocol import PARAM, collapse_overrides, with_collapse_overrides
 
     t_record = spec.t_collapse if args.t_collapse is None else PARAM["t_collapse"].parse(args.t_collapse)
     contacts = parse_contact_windows(args.contact_windows, args.contact_every)
     collapse_set = collapse_overrides(args.collapse_set)
     _contact_windows(with_collapse_overrides(spec, collapse_set), contacts, t_record)  # checked before the preparation
+    check_checkpoint_every(args.checkpoint_every)
     prep = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
                    on_wait=waiting_note)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
@@ -156,7 +161,7 @@ def run(args) -> int:
         futures = [pool.submit(collapse, prep["run_dir"], spec, g, args.t_collapse, 10, args.tube_removal,
                                args.liggghts, args.templates, args.timeout, contacts,
                                progress=progress and {"position": k % args.jobs}, collapse_set=collapse_set,
-                               on_wait=waiting_note)
+                               on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
                    for k, g in enumerate(gammas)]
         try:
             results = [fut.result() for fut in futures]

@@ -350,3 +350,101 @@ def test_a_collapse_on_a_wider_plate_grows_the_domain_and_keeps_the_bodies(prepa
     with pytest.raises(InputError, match="plate_half_width must be >= the preparation's"):
         collapse(prep["run_dir"], spec, 2.0, dump_periods=2, collapse_set={"plate_half_width": spec.plate_half_width / 2 + 0.01})
     assert sorted(p.name for p in Path(prep["run_dir"]).iterdir()) == before  # nothing written
+
+
+def _interrupt_after_checkpoint(run_once, collapse_glob, min_step):
+    """Run ``run_once`` in a thread and interrupt it (stop_all, as Ctrl-C does) once its collapse holds a
+    checkpoint at step >= ``min_step(timing)``; the exception it raised."""
+    import threading
+    import time
+
+    from dem.liggghts.checkpoint import latest_checkpoint
+    from dem.liggghts.runner import stop_all
+
+    raised = []
+
+    def work():
+        try:
+            run_once()
+        except BaseException as exc:  # noqa: B036 - the interruption is what is tested
+            raised.append(exc)
+
+    t = threading.Thread(target=work)
+    t.start()
+    while t.is_alive():
+        runs = list(collapse_glob())
+        step = latest_checkpoint(runs[0]) if runs else None
+        if step is not None and step >= min_step(json.loads((runs[0] / "timing.json").read_text())):
+            stop_all(KeyboardInterrupt())
+            break
+        time.sleep(0.05)
+    t.join(60)
+    assert raised, "the collapse finished before it could be interrupted"
+    return raised[0]
+
+
+@pytest.mark.parametrize("tube_removal, own", [("instant", {}), ("kept", {"plate_half_width": 0.08})],
+                         ids=["instant", "kept-wide-plate"])
+def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path, tube_removal, own):
+    """A collapse interrupted after a checkpoint resumes from it when run again: its h(t) up to the
+    checkpoint is the interrupted attempt's, bit for bit as an uninterrupted run's; the resumed state is
+    the checkpointed one (h at the resume step as the uninterrupted run's); after it the two runs part
+    only as granular restarts do (LIGGGHTS: velocities at full, not half, steps), < 1 % in the first
+    period; the record is whole (every period, every frame once), and no checkpoint is left."""
+    from dem.liggghts.checkpoint import read_series
+    from dem.store import RunDir
+
+    spec, _, prep = prepared
+    kw = dict(t_collapse=28 / 30, dump_periods=2, tube_removal=tube_removal, collapse_set=own,
+              checkpoint_every=5 / 30)  # 6 chunks of 5 periods, a checkpoint after each of the first 5
+    copies = []
+    for name in ("reference", "resumed"):  # the same prepared column, twice
+        dst = tmp_path / name / Path(prep["run_dir"]).name
+        shutil.copytree(prep["run_dir"], dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
+        copies.append(dst)
+    ref = collapse(copies[0], spec, 2.5, **kw)
+    exc = _interrupt_after_checkpoint(lambda: collapse(copies[1], spec, 2.5, **kw),
+                                      lambda: copies[1].glob("collapse-g2.500-*"),
+                                      lambda tm: tm["t0_step"] + 3 * 5 * tm["steps_per_period"])
+    assert isinstance(exc, KeyboardInterrupt)
+    run_dir = next(copies[1].glob("collapse-g2.500-*"))
+    assert not (run_dir / "result.json").exists()
+    res = collapse(copies[1], spec, 2.5, **kw)
+    assert Path(res["run_dir"]) == run_dir
+    assert [a["outcome"] for a in RunDir(run_dir).attempts()] == ["interrupted", "done"]
+    tm = json.loads((run_dir / "timing.json").read_text())
+    (step,) = tm["resumed_from"]
+    spp = tm["steps_per_period"]
+    assert (step - tm["t0_step"]) % (5 * spp) == 0 and step < tm["t0_step"] + tm["collapse_steps"]
+    assert (run_dir / "resume.in").exists() and (run_dir / f"log.to{step}.liggghts").exists()
+    ref_dir = Path(ref["run_dir"])
+    for name in ("h_phase", "h_mean"):
+        a, b = read_series(ref_dir, name, None), read_series(run_dir, name, step)
+        assert a[:, 0].tolist() == b[:, 0].tolist()  # every period, once
+        before = a[:, 0] <= step
+        assert np.array_equal(a[before], b[before])
+    at = read_ave_time(run_dir / "h_phase.resume.txt")
+    ref_phase = read_ave_time(ref_dir / "h_phase.txt")
+    assert at[0, 0] == step and at[0, 1] == ref_phase[ref_phase[:, 0] == step][0, 1]
+    mean_a, mean_b = read_ave_time(ref_dir / "h_mean.txt"), read_series(run_dir, "h_mean", step)
+    first = mean_a[:, 0] == step + spp
+    assert abs(mean_b[first][0, 1] / mean_a[first][0, 1] - 1) < 0.01
+    assert sorted(p.name for p in (ref_dir / "frames").iterdir()) == sorted(p.name for p in (run_dir / "frames").iterdir())
+    assert not list(run_dir.glob("checkpoint*")) and not list(run_dir.glob("restart_forced_*"))
+    assert res["sim_seconds"] == ref["sim_seconds"] and res["lost_bodies"] == ref["lost_bodies"] == 0
+    assert len(pd.read_csv(run_dir / "h.csv")) == len(pd.read_csv(ref_dir / "h.csv"))
+
+
+def test_a_collapse_whose_liggghts_run_finished_is_read_not_run_again(prepared, tmp_path):
+    """Interrupted after LIGGGHTS ended (DEM_STOP logged) but before its record was written: the
+    next run reads the outputs, and runs nothing."""
+    spec, _, prep = prepared
+    dst = tmp_path / Path(prep["run_dir"]).name
+    shutil.copytree(prep["run_dir"], dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
+    first = collapse(dst, spec, 2.5, dump_periods=2)
+    run_dir = Path(first["run_dir"])
+    (run_dir / "result.json").unlink()
+    stamp = (run_dir / "stdout.txt").stat().st_mtime_ns
+    again = collapse(dst, spec, 2.5, dump_periods=2)
+    assert (run_dir / "stdout.txt").stat().st_mtime_ns == stamp  # LIGGGHTS did not run
+    assert again["t50"] == first["t50"] and again["sim_seconds"] == first["sim_seconds"]

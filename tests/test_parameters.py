@@ -24,22 +24,29 @@ def test_the_table_covers_every_field_of_the_spec_and_the_material():
     assert {p.name for p in PARAMS if p.material} == mat_fields
     for p in PARAMS:
         assert p.kind in (int, float, str) and p.meaning
-        assert p.kind is str or re.fullmatch(r"[\[(]-?[\d.e+]+|[\[(]-?inf", p.range.split(",")[0])
+        for part in ([] if p.kind is str else p.range.split(" or ")):  # intervals, or single numbers
+            assert re.fullmatch(r"[\[(]-?([\d.e+-]+|inf), -?([\d.e+-]+|inf)[\])]|-?[\d.e+-]+", part), p.range
     for preset, values in PRESETS.items():  # presets go by the same table
         column_spec(0.4, preset=preset)
         assert set(values) - {"material"} <= spec_fields and set(values.get("material", {})) <= mat_fields
 
 
 def out_of_range(p):
-    """Values just outside each finite end of the parameter's range."""
-    lo, hi = (float(x) for x in p.range[1:-1].split(","))
-    step = 1 if p.kind is int else 1e-9 * max(1.0, abs(lo), abs(hi) if math.isfinite(hi) else 0.0)
+    """Values just outside each finite end of each interval (or single number) of the parameter's
+    range, that no other part of the range allows."""
     bad = []
-    if math.isfinite(lo):
-        bad.append(lo if p.range[0] == "(" else lo - step)
-    if math.isfinite(hi):
-        bad.append(hi if p.range[-1] == ")" else hi + step)
-    return bad
+    for part in p.range.split(" or "):
+        if part[0] not in "([":
+            lo = hi = float(part)
+            part = f"[{part}, {part}]"
+        else:
+            lo, hi = (float(x) for x in part[1:-1].split(","))
+        step = 1 if p.kind is int else 1e-9 * max(1.0, abs(lo), abs(hi) if math.isfinite(hi) else 0.0)
+        if math.isfinite(lo):
+            bad.append(lo if part[0] == "(" else lo - step)
+        if math.isfinite(hi):
+            bad.append(hi if part[-1] == ")" else hi + step)
+    return [v for v in bad if not p.contains(v)]
 
 
 @pytest.mark.parametrize("p", PARAMS, ids=lambda p: p.name)

@@ -25,6 +25,8 @@ from .. import __version__, io
 from ..errors import InputError
 from ..store import RunDir
 from .rundirs import collapse_params, collapse_prefix, prepare_params, prepare_prefix
+from .checkpoint import (CHECKPOINT_SECONDS, deck_digest, drop_resumed_series, fold_resumed_series, keep_attempt_logs,
+                         latest_checkpoint, read_series, remove_checkpoints, trim_frames, checkpoint_path)
 from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
@@ -36,6 +38,7 @@ from .runner import LiggghtsOutputError, binary_version, check_limits, execute, 
 
 PREP_DECK = "prepare.in"
 COLLAPSE_DECK = "collapse.in"
+RESUME_DECK = "resume.in"  # a collapse resumed from its checkpoint
 #: The series and fits of collapse runs live in postprocess.collapse; kept here for callers of
 #: this module, imported when first asked for (scipy's fits are not needed to run LIGGGHTS).
 _FITS = ("SERIES", "collapse_fit", "collapse_series", "load_collapse")
@@ -293,6 +296,8 @@ class Stage:
         result.update(self.summary(result))
         result["software"] = {**io.provenance(), "liggghts": binary_version(self.exe), "mpi_procs": self.mpi_procs}
         result["outputs"] = list(self.required)  # what must stand beside result.json for the run to be done
+        for forced in run.path.glob("restart_forced_liggghts_*.data"):  # LIGGGHTS's own, when a signal ended it
+            forced.unlink(missing_ok=True)
         run.write_result(result)
         return result
 
@@ -471,8 +476,10 @@ class Collapse(Stage):
 
     def __init__(self, prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None,
                  dump_periods: int = 10, tube_removal: str = "instant", contacts: dict | None = None,
-                 collapse_set: dict | None = None, **kw):
+                 collapse_set: dict | None = None, checkpoint_every: float = CHECKPOINT_SECONDS, **kw):
         super().__init__(spec, **kw)
+        self.checkpoint_every = checkpoint_every
+        self.deck_file, self.skip_execute = COLLAPSE_DECK, False
         self.collapse_set = collapse_set or {}
         self.prep_dir = Path(prep_dir)
         self.gamma = gamma
@@ -489,6 +496,7 @@ class Collapse(Stage):
         if not (math.isfinite(t_collapse) and t_collapse > 0):
             raise InputError(f"t_collapse must be > 0 s, got {t_collapse!r}")
         check_tube_removal(self.tube_removal)
+        check_checkpoint_every(self.checkpoint_every)
         self.collapse_set = collapse_overrides(self.collapse_set)
         self.spec = with_collapse_overrides(self.spec, self.collapse_set)
         self.windows = _contact_windows(self.spec, self.contacts, t_collapse)
@@ -507,21 +515,25 @@ class Collapse(Stage):
         return self.prep_dir, collapse_prefix(self.gamma), params
 
     def write_input(self, run: RunDir) -> None:
-        spec, prep, run_dir, prep_dir = self.spec, self.prep, run.path, self.prep_dir
-        frames = run_dir / "frames"
-        if frames.exists():
-            shutil.rmtree(frames)
-        frames.mkdir()
-        if self.windows:
-            if (run_dir / "contacts").exists():
-                shutil.rmtree(run_dir / "contacts")
-            (run_dir / "contacts").mkdir()
-        for name in ("clump.txt", "plate.stl", "tube.stl"):
-            io.write_with(run_dir / name, lambda tmp, src=prep_dir / name: shutil.copyfile(src, tmp))
+        """The deck and its files, for a fresh run; or, when the run holds a checkpoint of the deck
+        it would render now, the deck that resumes from it (``resume.in``); or nothing, when
+        LIGGGHTS already finished this deck and only the reading was cut short."""
+        ctx, timing = self._deck_context(run)
+        deck = render(self.template, ctx, self.template_dir, run=str(run.path))
+        self.deck_file, self.skip_execute = COLLAPSE_DECK, False
+        step = self._resumable(run, deck, timing)
+        if step == "finished":
+            self.skip_execute, self.plan = True, None
+        elif step is not None:
+            self._write_resume(run, ctx, timing, step)
+        else:
+            self._write_fresh(run, deck, timing)
+
+    def _deck_context(self, run: RunDir) -> tuple[dict, dict]:
+        """(the template's context, timing.json's record) of this collapse; touches no file."""
+        spec, prep, run_dir = self.spec, self.prep, run.path
         prep_spec = self.prep_spec  # location() refused a plate narrower than the preparation's
         wider = spec.plate_half_width != prep_spec.plate_half_width
-        if wider:  # a plate of the collapse's own, in a domain grown to hold it
-            write_stl(run_dir / "plate_wide.stl", plate_triangles(spec.plate_half_width), "plate")
         ramp = spec.ramp_periods / spec.f
         spp = spec.steps_per_period
         chunk_steps = spec.chunk_periods * spp
@@ -551,32 +563,128 @@ class Collapse(Stage):
             "vib": {"t0_step": t0_step, "amplitude": spec.amplitude(self.gamma), "omega": 2 * math.pi * spec.f,
                     "ramp": ramp},
             "dump_every": self.dump_periods * spp, "collapse_steps": collapse_steps, "chunk_steps": chunk_steps,
-            "n_chunks": n_loop, "stop_fraction": spec.stop_fraction, "bodies": prep["bodies"],
+            "stop_fraction": spec.stop_fraction, "bodies": prep["bodies"],
             "contact_windows": window_ctx, "contact_every": int((self.contacts or {}).get("every", 0)),
+            "checkpoint": self._checkpoints(n_loop, t0_step + done_steps), "resume": None,
         })
         timing = {"lw": spec.lw, "gamma": self.gamma, "f": spec.f, "dt": spec.dt,
                   "steps_per_period": spec.steps_per_period, "t0_step": t0_step, "ramp": ramp,
                   "collapse_steps": done_steps + n_loop * chunk_steps}
         if self.collapse_set:
             timing["collapse_set"] = self.collapse_set
+        return ctx, timing
+
+    def _checkpoints(self, n_chunks: int, start: int) -> dict:
+        """The chunk loop's plan: ``rounds`` of ``chunks`` chunks, each round ending in a checkpoint
+        (about every ``checkpoint_every`` s; none when 0), then ``last`` chunks without one (at
+        least 1, so that no checkpoint is written at the end).  ``start``: the step the loop starts at."""
+        if self.checkpoint_every:
+            per = max(1, int(math.ceil(self.checkpoint_every * self.spec.f / self.spec.chunk_periods)))
+            rounds = (n_chunks - 1) // per
+        else:
+            per, rounds = 0, 0
+        return {"chunks": per, "rounds": rounds, "last": n_chunks - rounds * per, "start": start}
+
+    def _resumable(self, run: RunDir, deck: str, timing: dict):
+        """"finished" (LIGGGHTS ended this deck: DEM_STOP is in its log), the step of the newest
+        checkpoint of this deck, or None (start afresh: no checkpoint, or one of another deck)."""
+        run_dir = run.path
+        try:
+            same = deck_digest((run_dir / COLLAPSE_DECK).read_text()) == deck_digest(deck)
+            before = io.read_json(run_dir / "timing.json")
+        except (OSError, ValueError):
+            return None
+        if not same or before.get("collapse_steps") != timing["collapse_steps"]:
+            return None
+        try:
+            if re.search(r"^DEM_STOP \d+", (run_dir / "log.liggghts").read_text(errors="replace"), flags=re.M):
+                return "finished"
+        except OSError:
+            pass
+        return latest_checkpoint(run_dir)
+
+    def _write_fresh(self, run: RunDir, deck: str, timing: dict) -> None:
+        spec, prep, run_dir, prep_dir = self.spec, self.prep, run.path, self.prep_dir
+        remove_checkpoints(run_dir)
+        for name in ("h_phase.resume.txt", "h_mean.resume.txt"):
+            (run_dir / name).unlink(missing_ok=True)
+        frames = run_dir / "frames"
+        if frames.exists():
+            shutil.rmtree(frames)
+        frames.mkdir()
+        if self.windows:
+            if (run_dir / "contacts").exists():
+                shutil.rmtree(run_dir / "contacts")
+            (run_dir / "contacts").mkdir()
+        for name in ("clump.txt", "plate.stl", "tube.stl"):
+            io.write_with(run_dir / name, lambda tmp, src=prep_dir / name: shutil.copyfile(src, tmp))
+        if spec.plate_half_width != self.prep_spec.plate_half_width:  # a plate of the collapse's own
+            write_stl(run_dir / "plate_wide.stl", plate_triangles(spec.plate_half_width), "plate")
         io.write_json(run_dir / "timing.json", timing)
-        self.render(run, ctx)
+        io.write_text(run_dir / COLLAPSE_DECK, deck)
         # from the restart's step, through the lift, to the end of the record (or DEM_STOP, earlier)
-        self.plan = StepPlan(start=int(prep["steps"]), end=t0_step + timing["collapse_steps"], dt=spec.dt,
+        self.plan = StepPlan(start=int(prep["steps"]), end=timing["t0_step"] + timing["collapse_steps"], dt=spec.dt,
                              markers={"DEM_STOP": lambda v, k, step: v})
 
+    def _write_resume(self, run: RunDir, ctx: dict, timing: dict, step: int) -> None:
+        """Resume from the checkpoint at ``step``: the earlier attempts' h(t) rows up to it kept,
+        their frames after it removed, their logs kept aside, ``resume.in`` rendered."""
+        run_dir = run.path
+        before = io.read_json(run_dir / "timing.json")
+        resumed = list(before.get("resumed_from", []))
+        fold_resumed_series(run_dir, resumed[-1] if resumed else None, step)
+        io.write_json(run_dir / "timing.json", {**before, "resumed_from": resumed + [step]})
+        drop_resumed_series(run_dir)
+        trim_frames(run_dir, step)
+        keep_attempt_logs(run_dir, step)
+        end = timing["t0_step"] + timing["collapse_steps"]
+        left, rem = divmod(end - step, ctx["chunk_steps"])
+        if rem or left < 1:
+            raise LiggghtsOutputError(f"{run_dir}: checkpoint at step {step} is not a chunk boundary before the "
+                                      f"end step {end}; remove {checkpoint_path(run_dir, step).name} to start again")
+        phase = read_series(run_dir, "h_phase", None)
+        phase = phase[phase[:, 0] >= timing["t0_step"]]
+        ctx = {**ctx, "restart": checkpoint_path(run_dir, step).name,
+               "resume": {"step": step, "h0": repr(float(phase[0, 1]))},
+               "checkpoint": self._checkpoints(int(left), step)}
+        self.deck_file = RESUME_DECK
+        io.write_text(run_dir / RESUME_DECK, render(self.template, ctx, self.template_dir, run=str(run_dir)))
+        self.plan = StepPlan(start=step, end=end, dt=self.spec.dt, markers={"DEM_STOP": lambda v, k, s: v})
+
+    def execute(self, run: RunDir) -> None:
+        if self.skip_execute:
+            return
+        progress = None
+        if self.progress and self.plan is not None:
+            options = self.progress if isinstance(self.progress, dict) else {}
+            progress = RunProgress(self.plan, **{"desc": f"collapse {run.name}", **options})
+        execute(run.path, self.deck_file, self.exe, timeout=self.timeout, mpi_procs=self.mpi_procs, progress=progress)
+
     def read_results(self, run: RunDir) -> dict:
-        return read_collapse(run.path, self.prep)
+        result = read_collapse(run.path, self.prep)
+        remove_checkpoints(run.path)  # the run is whole: its checkpoints are of no more use
+        return result
+
+
+def check_checkpoint_every(value) -> float:
+    """Simulated seconds between a collapse's checkpoints: a number in [0, 1e6] (0: none)."""
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            and 0 <= value <= 1e6):
+        raise InputError(f"checkpoint_every must be a number of simulated seconds in [0, 1e6] (0: none), got {value!r}")
+    return float(value)
 
 
 def collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None, dump_periods: int = 10,
              tube_removal: str = "instant", binary: str | None = None, template_dir: str | None = None,
              timeout: float | None = None, contacts: dict | None = None, mpi_procs: int = 1,
-             progress=False, collapse_set: dict | None = None, on_wait=None) -> dict:
-    """Collapse the prepared column at ``gamma``; returns the result record (see :class:`Collapse`)."""
+             progress=False, collapse_set: dict | None = None, on_wait=None,
+             checkpoint_every: float = CHECKPOINT_SECONDS) -> dict:
+    """Collapse the prepared column at ``gamma``; returns the result record (see :class:`Collapse`).
+    ``checkpoint_every``: simulated seconds between checkpoints (0: none), from which an
+    interrupted run resumes when it is run again (:mod:`dem.liggghts.checkpoint`)."""
     return Collapse(prep_dir, spec, gamma, t_collapse, dump_periods, tube_removal, contacts, collapse_set,
-                    binary=binary, template_dir=template_dir, timeout=timeout, mpi_procs=mpi_procs,
-                    progress=progress).run(on_wait=on_wait)
+                    checkpoint_every, binary=binary, template_dir=template_dir, timeout=timeout,
+                    mpi_procs=mpi_procs, progress=progress).run(on_wait=on_wait)
 
 
 def _contact_windows(spec: ColumnSpec, contacts: dict | None, t_collapse: float) -> list:
@@ -609,7 +717,6 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
     record, so a run can be refitted without running LIGGGHTS again.
     """
     from postprocess.collapse import collapse_fit
-    from postprocess.vtk import read_ave_time
 
     run_dir = Path(run_dir)
     if prep is None:
@@ -621,8 +728,9 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
     if not stop:
         raise LiggghtsOutputError(f"{run_dir}: the collapse did not finish (no DEM_STOP in the log)")
     stop_step = int(stop[-1])
-    phase = read_ave_time(run_dir / "h_phase.txt")
-    mean = read_ave_time(run_dir / "h_mean.txt")
+    resumed = tm.get("resumed_from") or [None]
+    phase = read_series(run_dir, "h_phase", resumed[-1])
+    mean = read_series(run_dir, "h_mean", resumed[-1])
     phase = phase[(phase[:, 0] >= t0_step) & (phase[:, 0] <= stop_step)]  # from the start of the vibration
     mean = mean[(mean[:, 0] > t0_step) & (mean[:, 0] <= stop_step)]
     expected = (stop_step - t0_step) // spp

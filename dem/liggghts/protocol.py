@@ -14,7 +14,7 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 
 from ..errors import InputError
-from ..geometry import LW_RANGE, SHAPES, make_shape, parse_vertices, shape_spec
+from ..geometry import LW_MIN_NONZERO, LW_RANGE, SHAPES, make_shape, parse_vertices, shape_spec
 from ..store import as_floats
 
 #: Gravitational acceleration, m/s^2 (Gamma = A omega^2 / G; the decks' ``fix gravity``).
@@ -248,12 +248,19 @@ class Param:
 
     @property
     def span(self) -> str:
-        """The range with its unit, as error messages and the docs give it."""
+        """The range with its unit, as the docs give it."""
         return f"{self.range} {self.unit}" if self.unit else self.range
 
+    @property
+    def phrase(self) -> str:
+        """The range as error messages say it: "in [0, 1]", or "0 or in [1e-06, 1.3]"."""
+        parts = [part if part[0] not in "([" else f"in {part}" for part in self.range.split(" or ")]
+        return " or ".join(parts) + (f" {self.unit}" if self.unit else "")
+
     def contains(self, v: float) -> bool:
-        lo, hi = (float(x) for x in self.range[1:-1].split(","))
-        return ((lo < v) if self.range[0] == "(" else (lo <= v)) and ((v < hi) if self.range[-1] == ")" else (v <= hi))
+        """Whether ``v`` is in the range: an interval, or alternatives joined by " or " (each an
+        interval or a single number, as l/w's "0 or [1e-06, 1.3]")."""
+        return any(_within(part, v) for part in self.range.split(" or "))
 
     def parse(self, value):
         """``value`` (a number, or a string from the command line) as this parameter's
@@ -266,11 +273,19 @@ class Param:
         number = _number(value)
         whole = self.kind is int
         if number is None or not math.isfinite(number) or (whole and number != int(number)):
-            raise InputError(f"{self.name} must be {'an integer' if whole else 'a number'} in {self.span}, "
+            sep = " " if self.phrase.startswith("in ") else ": "
+            raise InputError(f"{self.name} must be {'an integer' if whole else 'a number'}{sep}{self.phrase}, "
                              f"got {value!r}")
         if not self.contains(number):
-            raise InputError(f"{self.name} must be in {self.span}, got {number:g}")
+            raise InputError(f"{self.name} must be {self.phrase}, got {number:g}")
         return int(number) if whole else number
+
+
+def _within(interval: str, v: float) -> bool:
+    if interval[0] not in "([":
+        return v == float(interval)
+    lo, hi = (float(x) for x in interval[1:-1].split(","))
+    return ((lo < v) if interval[0] == "(" else (lo <= v)) and ((v < hi) if interval[-1] == ")" else (v <= hi))
 
 
 def _number(value) -> float | None:
@@ -294,7 +309,8 @@ SEED_MAX = 250
 #: campaign ``[overrides]``, the presets, ColumnSpec.validate() and the table in docs/dem.md
 #: (:func:`parameter_table`) all go by it.  Ranges come from physics and from LIGGGHTS.
 PARAMS: tuple[Param, ...] = (
-    Param("lw", float, "", f"[{LW_RANGE[0]:g}, {LW_RANGE[1]:g}]", "arm length over backbone length, l/w (--lw)"),
+    Param("lw", float, "", f"{LW_RANGE[0]:g} or [{LW_MIN_NONZERO:g}, {LW_RANGE[1]:g}]",
+          "arm length over backbone length, l/w (--lw)"),
     Param("seed", int, "", f"[0, {SEED_MAX}]", "seed of the pour (--seed); LIGGGHTS's prime seeds, ~7.9e6 x seed, must fit "
                                       "a 32-bit integer"),
     Param("preset", str, "", "|".join(PRESETS), "base parameter set (--preset)"),
@@ -387,7 +403,8 @@ def parse_overrides(items) -> dict:
         if in_material and not p.material:
             raise InputError(f"{key} is not a material parameter (set it outside the material table)")
         if typed and p.kind is not str and isinstance(value, str):  # TOML has numbers: "30" is a slip
-            raise InputError(f"{key} must be {'an integer' if p.kind is int else 'a number'} in {p.span}, "
+            sep = " " if p.phrase.startswith("in ") else ": "
+            raise InputError(f"{key} must be {'an integer' if p.kind is int else 'a number'}{sep}{p.phrase}, "
                              f"got the string {value!r} (write it without quotes)")
         if p.material:
             out.setdefault("material", {})[key] = p.parse(value)

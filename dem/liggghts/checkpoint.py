@@ -1,0 +1,126 @@
+"""Checkpoints of a collapse run, and resuming from them.
+
+A collapse deck writes ``checkpoint.<step>.restart`` every few chunks of its vibration (under a
+temporary name, renamed into place, the previous one removed), so the newest such file is always
+complete.  A run that was interrupted (Ctrl-C, SIGTERM, a SLURM time limit, a lost node) and is
+run again resumes from it, provided the deck it would render now simulates what the first deck
+did (:func:`deck_digest`); otherwise it starts again.  A resumed run's h(t) outputs go to
+``h_phase.resume.txt`` and ``h_mean.resume.txt``; the rows of the earlier attempts are kept in
+``h_phase.txt`` and ``h_mean.txt`` up to the last resume step (recorded in ``timing.json`` as
+``resumed_from``), and :func:`read_series` joins the two.  The functions here touch files only;
+:class:`dem.liggghts.column.Collapse` decides when to call them.
+"""
+from __future__ import annotations
+
+import hashlib
+import re
+from pathlib import Path
+
+from .. import io
+
+#: Simulated seconds between a collapse's checkpoints (rounded up to whole chunks); 0: none.
+CHECKPOINT_SECONDS = 1.0
+
+CHECKPOINT_GLOB = "checkpoint.*.restart"
+_CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
+_FRAME = re.compile(r"^f_(\d+)\.vtu$")
+#: the ave/time outputs of a collapse deck, without their ``.txt``
+SERIES = ("h_phase", "h_mean")
+
+
+def deck_digest(text: str) -> str:
+    """sha256 of what a deck simulates: its commands, without comments, blank lines and the
+    ``processors`` layout (a run may resume on another number of MPI processes)."""
+    lines = [ln.strip() for ln in text.splitlines()]
+    kept = [ln for ln in lines if ln and not ln.startswith("#") and not ln.startswith("processors")]
+    return hashlib.sha256("\n".join(kept).encode()).hexdigest()
+
+
+def latest_checkpoint(run_dir) -> int | None:
+    """The step of the newest complete checkpoint in ``run_dir``, or None."""
+    steps = [int(m.group(1)) for p in Path(run_dir).glob(CHECKPOINT_GLOB) if (m := _CHECKPOINT.match(p.name))]
+    return max(steps) if steps else None
+
+
+def checkpoint_path(run_dir, step: int) -> Path:
+    return Path(run_dir) / f"checkpoint.{step}.restart"
+
+
+def remove_checkpoints(run_dir) -> None:
+    """Delete every checkpoint of a run, and a temporary one that an interruption left."""
+    run_dir = Path(run_dir)
+    for p in [*run_dir.glob(CHECKPOINT_GLOB), run_dir / "checkpoint.tmp"]:
+        p.unlink(missing_ok=True)
+
+
+def _rows(path: Path) -> tuple[list[str], list[tuple[int, str]]]:
+    """(comment lines, [(step, line), ...]) of an ave/time file (none if it is missing); a line
+    that does not start with a step (one cut short by the interruption) is dropped."""
+    if not path.exists():
+        return [], []
+    head, rows = [], []
+    for line in path.read_text(errors="replace").splitlines():
+        if line.startswith("#"):
+            head.append(line)
+        elif line.strip():
+            try:
+                rows.append((int(float(line.split()[0])), line))
+            except ValueError:
+                continue
+    return head, rows
+
+
+def fold_resumed_series(run_dir, last: int | None, upto: int) -> None:
+    """Before a resume from step ``upto``: each series' rows up to ``last`` (the previous resume's
+    step; None: every row of the main file) and the previous attempt's resumed rows in
+    (``last``, ``upto``] become the main file, written atomically.  Rows after ``upto`` (the
+    trajectory that the interruption cut short) are dropped; the caller then records ``upto``
+    and removes the ``.resume.txt`` files (:func:`drop_resumed_series`)."""
+    run_dir = Path(run_dir)
+    for name in SERIES:
+        head, main = _rows(run_dir / f"{name}.txt")
+        _, resumed = _rows(run_dir / f"{name}.resume.txt")
+        cut = upto if last is None else last
+        kept = [ln for s, ln in main if s <= cut] + [ln for s, ln in resumed if last is not None and last < s <= upto]
+        io.write_text(run_dir / f"{name}.txt", "\n".join(head + kept) + "\n")
+
+
+def drop_resumed_series(run_dir) -> None:
+    for name in SERIES:
+        (Path(run_dir) / f"{name}.resume.txt").unlink(missing_ok=True)
+
+
+def read_series(run_dir, name: str, last: int | None):
+    """The rows of series ``name`` ("h_phase", "h_mean") over the whole run: the main file's up to
+    ``last`` (the last resume step; None: a run never resumed, the main file only) and the
+    resumed attempt's after it."""
+    import numpy as np
+
+    from postprocess.vtk import read_ave_time
+
+    run_dir = Path(run_dir)
+    main = read_ave_time(run_dir / f"{name}.txt")
+    if last is None:
+        return main
+    resumed = read_ave_time(run_dir / f"{name}.resume.txt")
+    return np.concatenate([main[main[:, 0] <= last], resumed[resumed[:, 0] > last]])
+
+
+def trim_frames(run_dir, upto: int) -> int:
+    """Delete the frames after step ``upto`` (the resumed run writes them again); how many."""
+    n = 0
+    for p in (Path(run_dir) / "frames").glob("f_*.vtu"):
+        m = _FRAME.match(p.name)
+        if m and int(m.group(1)) > upto:
+            p.unlink()
+            n += 1
+    return n
+
+
+def keep_attempt_logs(run_dir, step: int) -> None:
+    """Keep an interrupted attempt's log and screen output as ``log.to<step>.liggghts`` and
+    ``stdout.to<step>.txt``, so that the resumed attempt starts its own."""
+    run_dir = Path(run_dir)
+    for name, kept in (("log.liggghts", f"log.to{step}.liggghts"), ("stdout.txt", f"stdout.to{step}.txt")):
+        if (run_dir / name).exists():
+            (run_dir / name).replace(run_dir / kept)

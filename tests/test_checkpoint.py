@@ -1,0 +1,91 @@
+"""Checkpoints of collapse runs: the file-level pieces (no LIGGGHTS; the resume itself is in
+test_dem_liggghts.py)."""
+import numpy as np
+import pytest
+
+from dem.errors import InputError
+from dem.liggghts.checkpoint import (deck_digest, drop_resumed_series, fold_resumed_series, latest_checkpoint,
+                                     read_series, remove_checkpoints, trim_frames)
+from dem.liggghts.column import Collapse, check_checkpoint_every
+from dem.liggghts.protocol import column_spec
+
+HEAD = "# Time-averaged data for fix hphase\n# TimeStep c_hz v_nbody\n"
+
+
+def series(path, steps, offset=0.0, tail=""):
+    path.write_text(HEAD + "".join(f"{s} {0.01 + 1e-6 * s + offset:.8g} 13\n" for s in steps) + tail)
+
+
+def test_the_deck_digest_ignores_comments_blank_lines_and_the_processor_layout_only():
+    deck = "# made by dem 1.0\nprocessors 1 1 1\nrun 100\n\nfix a all nve\n"
+    assert deck_digest(deck) == deck_digest("# made by dem 2.0 for another run\nprocessors * * 1\nrun 100\nfix a all nve")
+    assert deck_digest(deck) != deck_digest(deck.replace("run 100", "run 101"))
+    assert deck_digest(deck) != deck_digest(deck.replace("fix a all nve\n", ""))
+
+
+def test_the_newest_complete_checkpoint_is_found_and_all_are_removed(tmp_path):
+    assert latest_checkpoint(tmp_path) is None
+    for name in ("checkpoint.900.restart", "checkpoint.10400.restart", "checkpoint.tmp", "checkpoint.x.restart"):
+        (tmp_path / name).write_bytes(b"r")
+    assert latest_checkpoint(tmp_path) == 10400  # not 900 (a string sort would give it), not the temporary one
+    remove_checkpoints(tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_folding_keeps_each_attempt_up_to_its_resume_step_and_drops_a_line_cut_short(tmp_path):
+    # attempt 1 ran to step 700 (its last line cut short by the kill); the checkpoint is at 400
+    series(tmp_path / "h_phase.txt", range(0, 701, 100), tail="800 0.0")
+    series(tmp_path / "h_mean.txt", range(100, 701, 100))
+    fold_resumed_series(tmp_path, None, 400)
+    drop_resumed_series(tmp_path)
+    assert read_series(tmp_path, "h_phase", None)[:, 0].tolist() == [0, 100, 200, 300, 400]
+    assert (tmp_path / "h_phase.txt").read_text().startswith(HEAD)
+    # attempt 2 resumed at 400 (its first row, at the resume step itself, is not kept) and ran to 1000,
+    # its checkpoint at 900; attempt 3 resumes there
+    series(tmp_path / "h_phase.resume.txt", range(400, 1001, 100), offset=1.0)
+    series(tmp_path / "h_mean.resume.txt", range(500, 1001, 100), offset=1.0)
+    fold_resumed_series(tmp_path, 400, 900)
+    drop_resumed_series(tmp_path)
+    phase = read_series(tmp_path, "h_phase", None)
+    assert phase[:, 0].tolist() == list(range(0, 901, 100))
+    assert np.all(phase[:5, 1] < 1) and np.all(phase[5:, 1] > 1)  # 0-400 from attempt 1, 500-900 from attempt 2
+    assert read_series(tmp_path, "h_mean", None)[:, 0].tolist() == list(range(100, 901, 100))
+    # attempt 3 writes from 900 on; the run's series joins them at its last resume step
+    series(tmp_path / "h_phase.resume.txt", range(900, 1301, 100), offset=2.0)
+    joined = read_series(tmp_path, "h_phase", 900)
+    assert joined[:, 0].tolist() == list(range(0, 1301, 100))
+    assert np.all(joined[-4:, 1] > 2) and np.all(joined[:-4, 1] < 2)
+
+
+def test_folding_twice_at_the_same_step_changes_nothing(tmp_path):
+    """An interruption between folding and recording the resume step: folding again is harmless."""
+    series(tmp_path / "h_phase.txt", range(0, 701, 100))
+    series(tmp_path / "h_mean.txt", range(100, 701, 100))
+    series(tmp_path / "h_phase.resume.txt", range(200, 701, 100), offset=1.0)
+    fold_resumed_series(tmp_path, 200, 500)
+    once = (tmp_path / "h_phase.txt").read_text()
+    fold_resumed_series(tmp_path, 200, 500)
+    assert (tmp_path / "h_phase.txt").read_text() == once
+
+
+def test_frames_after_the_checkpoint_are_removed(tmp_path):
+    (tmp_path / "frames").mkdir()
+    for s in (0, 5000, 10000, 15000):
+        (tmp_path / "frames" / f"f_{s}.vtu").write_text("x")
+    assert trim_frames(tmp_path, 10000) == 1
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["f_0.vtu", "f_10000.vtu", "f_5000.vtu"]
+
+
+@pytest.mark.parametrize("n_chunks", [1, 2, 6, 7, 12, 13, 100])
+def test_the_chunk_loop_checkpoints_every_second_and_never_at_its_end(n_chunks):
+    spec = column_spec(0.4, chunk_periods=5)  # 30 Hz: a checkpoint every 6 chunks of 5 periods
+    plan = Collapse("unused", spec, 2.0, checkpoint_every=1.0)._checkpoints(n_chunks, 1000)
+    assert plan["chunks"] == 6 and plan["rounds"] * plan["chunks"] + plan["last"] == n_chunks
+    assert 1 <= plan["last"] <= 6 and plan["start"] == 1000
+    assert Collapse("unused", spec, 2.0, checkpoint_every=0)._checkpoints(n_chunks, 0)["rounds"] == 0
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), 2e6, "1", True])
+def test_a_bad_checkpoint_interval_is_refused(bad):
+    with pytest.raises(InputError, match=r"checkpoint_every must be a number of simulated seconds in \[0, 1e6\]"):
+        check_checkpoint_every(bad)
