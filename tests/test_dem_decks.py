@@ -39,7 +39,8 @@ def golden_context(kind):
         ctx["vib"]["t0_step"] = "${now}"
     else:
         ctx.update({"restart": "../column.restart", "tube_removal": "instant", "lift_speed": 0.05, "lift_steps": 0,
-                    "dump_every": 52020, "collapse_steps": 286110, "chunk_steps": 26010, "n_chunks": 11,
+                    "dump_every": 52020, "collapse_steps": 286110, "chunk_steps": 26010,
+                    "checkpoint": {"chunks": 6, "rounds": 1, "last": 5, "start": 104040}, "resume": None,
                     "stop_fraction": 0.25, "bodies": 140, "contact_windows": [], "contact_every": 0,
                     "wait_steps": 0, "mesh_suffix": "", "grow_box": None, "plate_id": "plate"})
     return ctx

@@ -386,7 +386,8 @@ def _interrupt_after_checkpoint(run_once, collapse_glob, min_step):
 @pytest.mark.parametrize("tube_removal, own", [("instant", {}), ("kept", {"plate_half_width": 0.08})],
                          ids=["instant", "kept-wide-plate"])
 def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path, tube_removal, own):
-    """A collapse interrupted after a checkpoint resumes from it when run again: its h(t) up to the
+    """Writing checkpoints leaves h(t) bit for bit as it is without.  A collapse interrupted after a
+    checkpoint resumes from it when run again: its h(t) up to the
     checkpoint is the interrupted attempt's, bit for bit as an uninterrupted run's; the resumed state is
     the checkpointed one (h at the resume step as the uninterrupted run's); after it the two runs part
     only as granular restarts do (LIGGGHTS: velocities at full, not half, steps), < 1 % in the first
@@ -398,11 +399,14 @@ def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path,
     kw = dict(t_collapse=28 / 30, dump_periods=2, tube_removal=tube_removal, collapse_set=own,
               checkpoint_every=5 / 30)  # 6 chunks of 5 periods, a checkpoint after each of the first 5
     copies = []
-    for name in ("reference", "resumed"):  # the same prepared column, twice
+    for name in ("reference", "resumed", "plain"):  # the same prepared column, three times
         dst = tmp_path / name / Path(prep["run_dir"]).name
         shutil.copytree(prep["run_dir"], dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
         copies.append(dst)
     ref = collapse(copies[0], spec, 2.5, **kw)
+    plain = collapse(copies[2], spec, 2.5, **{**kw, "checkpoint_every": 0})
+    assert np.array_equal(read_ave_time(Path(ref["run_dir"]) / "h_phase.txt"),
+                          read_ave_time(Path(plain["run_dir"]) / "h_phase.txt"))  # checkpoints change nothing
     exc = _interrupt_after_checkpoint(lambda: collapse(copies[1], spec, 2.5, **kw),
                                       lambda: copies[1].glob("collapse-g2.500-*"),
                                       lambda tm: tm["t0_step"] + 3 * 5 * tm["steps_per_period"])
@@ -437,7 +441,7 @@ def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path,
 
 def test_a_collapse_whose_liggghts_run_finished_is_read_not_run_again(prepared, tmp_path):
     """Interrupted after LIGGGHTS ended (DEM_STOP logged) but before its record was written: the
-    next run reads the outputs, and runs nothing."""
+    next run reads the outputs, and runs nothing; after a failed attempt it runs again."""
     spec, _, prep = prepared
     dst = tmp_path / Path(prep["run_dir"]).name
     shutil.copytree(prep["run_dir"], dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
@@ -448,3 +452,11 @@ def test_a_collapse_whose_liggghts_run_finished_is_read_not_run_again(prepared, 
     again = collapse(dst, spec, 2.5, dump_periods=2)
     assert (run_dir / "stdout.txt").stat().st_mtime_ns == stamp  # LIGGGHTS did not run
     assert again["t50"] == first["t50"] and again["sim_seconds"] == first["sim_seconds"]
+    # but after a failed attempt (outputs that could not be read, say) the outputs are made again
+    from dem.store import RunDir
+
+    (run_dir / "result.json").unlink()
+    RunDir(run_dir).mark_failed(ValueError("h(t) output truncated"))
+    third = collapse(dst, spec, 2.5, dump_periods=2)
+    assert (run_dir / "stdout.txt").stat().st_mtime_ns != stamp
+    assert third["t50"] == first["t50"]  # the same seed, the same run

@@ -586,8 +586,9 @@ class Collapse(Stage):
         return {"chunks": per, "rounds": rounds, "last": n_chunks - rounds * per, "start": start}
 
     def _resumable(self, run: RunDir, deck: str, timing: dict):
-        """"finished" (LIGGGHTS ended this deck: DEM_STOP is in its log), the step of the newest
-        checkpoint of this deck, or None (start afresh: no checkpoint, or one of another deck)."""
+        """"finished" (LIGGGHTS ended this deck, DEM_STOP in its log, and the last attempt did not
+        fail), the step of the newest checkpoint of this deck (also after a failure such as a
+        timeout), or None (start afresh: no checkpoint, or one of another deck)."""
         run_dir = run.path
         try:
             same = deck_digest((run_dir / COLLAPSE_DECK).read_text()) == deck_digest(deck)
@@ -596,8 +597,11 @@ class Collapse(Stage):
             return None
         if not same or before.get("collapse_steps") != timing["collapse_steps"]:
             return None
-        try:
-            if re.search(r"^DEM_STOP \d+", (run_dir / "log.liggghts").read_text(errors="replace"), flags=re.M):
+        attempts = run.attempts()
+        failed = bool(attempts) and attempts[-1].get("outcome") == "failed"
+        try:  # after a failure (outputs that could not be read, say) the outputs are made again
+            if not failed and re.search(r"^DEM_STOP \d+", (run_dir / "log.liggghts").read_text(errors="replace"),
+                                        flags=re.M):
                 return "finished"
         except OSError:
             pass
