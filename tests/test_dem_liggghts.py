@@ -239,7 +239,10 @@ def test_preparation_tops_up_to_the_target_height_and_records_its_series(tmp_pat
     assert prep["height_ok"] and abs(prep["height_ratio"] - 1) <= 0.1
     assert prep["aspect_ratio"] == pytest.approx(prep["column_height"] / spec.tube_diameter)
     assert len(prep["vib_start_steps"]) == 1 + prep["topups"]
+    # the pour reached its count, and the top-ups added to it
+    assert prep["pour_count"] > 0 and prep["bodies_poured"] == prep["pour_count"] < prep["bodies_inserted"]
     series = pd.read_csv(run / "prep_series.csv")
+    assert series.loc[series["t"] <= 0, "bodies"].iloc[-1] == prep["bodies_poured"]
     assert series["bodies"].iloc[-1] == prep["bodies"]
     assert series["t"].iloc[0] < 0 < series["t"].iloc[-1]  # the pour, then the shaking
     assert 0 < series["phi"].iloc[-1] < 0.5

@@ -396,6 +396,9 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
         raise LiggghtsOutputError(f"{run_dir}: no restart file written")
     log = (run_dir / "log.liggghts").read_text(errors="replace")
     inserted = sum(int(m) for m in re.findall(r"inserted (\d+) particle templates", log))
+    # the pour: the bodies in before the first shaking (a pour to a count can end short of it when
+    # a body caught high in the tube sits in the fill region, which insert/pack counts as filled)
+    poured = sum(int(m) for m in re.findall(r"inserted (\d+) particle templates", log.split("DEM_VIB_START")[0]))
     end = re.findall(r"^DEM_END (\d+)", log, flags=re.M)
     if not end:
         raise LiggghtsOutputError(f"{run_dir}: the preparation did not reach its end (no DEM_END in the log)")
@@ -420,7 +423,8 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
     write_prep_series(run_dir, spec, v_clump, vib_starts[0] if vib_starts else 0)
     return {
         "lw": spec.lw, "seed": spec.seed, "preset": spec.preset,
-        "bodies": bodies, "bodies_inserted": inserted, "column_height_target": spec.column_height,
+        "bodies": bodies, "bodies_inserted": inserted, "bodies_poured": poured, "pour_count": layout["pour_count"],
+        "column_height_target": spec.column_height,
         "lost_bodies": inserted - bodies, "steps": int(end[-1]),
         "N_mean_dem": ent.N_mean, "N_sym_mean_dem": ent.N_sym_mean,
         "N_hist_dem": {str(k): v for k, v in ent.histogram.items()},
