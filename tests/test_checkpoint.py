@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from dem.errors import InputError
-from dem.liggghts.checkpoint import (deck_digest, drop_resumed_series, fold_resumed_series, latest_checkpoint,
-                                     read_series, remove_checkpoints, trim_frames)
+from dem.liggghts.checkpoint import (deck_digest, drop_resumed_series, fold_resumed_series, keep_attempt_logs,
+                                     latest_checkpoint, read_series, remove_checkpoints, trim_frames)
 from dem.liggghts.column import Collapse, check_checkpoint_every
 from dem.liggghts.protocol import column_spec
 
@@ -89,3 +89,13 @@ def test_the_chunk_loop_checkpoints_every_second_and_never_at_its_end(n_chunks):
 def test_a_bad_checkpoint_interval_is_refused(bad):
     with pytest.raises(InputError, match=r"checkpoint_every must be a number of simulated seconds in \[0, 1e6\]"):
         check_checkpoint_every(bad)
+
+
+def test_each_interrupted_attempt_keeps_its_logs(tmp_path):
+    for attempt in ("first", "second"):  # two attempts cut short after the same checkpoint
+        (tmp_path / "log.liggghts").write_text(attempt)
+        (tmp_path / "stdout.txt").write_text(attempt)
+        keep_attempt_logs(tmp_path, 5000)
+    assert (tmp_path / "log.to5000.liggghts").read_text() == "first"
+    assert (tmp_path / "log.to5000.2.liggghts").read_text() == "second"
+    assert (tmp_path / "stdout.to5000.2.txt").read_text() == "second" and not (tmp_path / "log.liggghts").exists()

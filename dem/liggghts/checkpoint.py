@@ -119,8 +119,14 @@ def trim_frames(run_dir, upto: int) -> int:
 
 def keep_attempt_logs(run_dir, step: int) -> None:
     """Keep an interrupted attempt's log and screen output as ``log.to<step>.liggghts`` and
-    ``stdout.to<step>.txt``, so that the resumed attempt starts its own."""
+    ``stdout.to<step>.txt`` (``log.to<step>.2.liggghts``, ... when attempts resumed from one step
+    before), so that the resumed attempt starts its own."""
     run_dir = Path(run_dir)
-    for name, kept in (("log.liggghts", f"log.to{step}.liggghts"), ("stdout.txt", f"stdout.to{step}.txt")):
-        if (run_dir / name).exists():
-            (run_dir / name).replace(run_dir / kept)
+    for name, stem, ext in (("log.liggghts", f"log.to{step}", "liggghts"), ("stdout.txt", f"stdout.to{step}", "txt")):
+        if not (run_dir / name).exists():
+            continue
+        kept, k = run_dir / f"{stem}.{ext}", 1
+        while kept.exists():
+            k += 1
+            kept = run_dir / f"{stem}.{k}.{ext}"
+        (run_dir / name).replace(kept)
