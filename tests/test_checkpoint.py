@@ -99,3 +99,13 @@ def test_each_interrupted_attempt_keeps_its_logs(tmp_path):
     assert (tmp_path / "log.to5000.liggghts").read_text() == "first"
     assert (tmp_path / "log.to5000.2.liggghts").read_text() == "second"
     assert (tmp_path / "stdout.to5000.2.txt").read_text() == "second" and not (tmp_path / "log.liggghts").exists()
+
+
+def test_status_says_where_an_interrupted_collapse_resumes(tmp_path):
+    from dem import io
+    from dem.liggghts.checkpoint import checkpoint_note
+
+    assert checkpoint_note(tmp_path) == ""
+    io.write_json(tmp_path / "timing.json", {"t0_step": 1000, "dt": 1e-3, "collapse_steps": 40300})
+    (tmp_path / "checkpoint.13300.restart").write_bytes(b"r")
+    assert checkpoint_note(tmp_path) == "checkpoint at 12.3 of 40.3 s"

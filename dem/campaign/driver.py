@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from .. import io
+from ..liggghts.checkpoint import checkpoint_note
 from ..store import STATES, RunDir, error_message
 from .spec import CampaignSpec, expand, preparations
 from .tasks import collapse_task, prepare_task, spec_json
@@ -95,6 +96,8 @@ def campaign_status(spec: CampaignSpec, root) -> list[dict]:
             state = RunDir(d).state()
             if prep_state["state"] == "failed" and state["state"] == "pending":
                 state = {"state": "failed", "reason": "its preparation failed", "run_dir": str(d)}
+            elif state["state"] != "done" and (note := checkpoint_note(d)):  # where a rerun resumes
+                state = {**state, "reason": "; ".join(filter(None, (state["reason"], note)))}
             rows.append({"kind": "collapse", "shape": run.shape, "lw": run.lw, "replica": run.replica,
                          "gamma": run.gamma, **state})
     return rows

@@ -42,6 +42,20 @@ def latest_checkpoint(run_dir) -> int | None:
     return max(steps) if steps else None
 
 
+def checkpoint_note(run_dir) -> str:
+    """"checkpoint at 12.3 of 40.3 s" for a collapse that holds one (the simulated seconds of
+    vibration it resumes from, of its record), else ""."""
+    step = latest_checkpoint(run_dir)
+    if step is None:
+        return ""
+    try:
+        tm = io.read_json(Path(run_dir) / "timing.json")
+        t, total = (step - tm["t0_step"]) * tm["dt"], tm["collapse_steps"] * tm["dt"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"checkpoint at step {step}"
+    return f"checkpoint at {t:.1f} of {total:.1f} s"
+
+
 def checkpoint_path(run_dir, step: int) -> Path:
     return Path(run_dir) / f"checkpoint.{step}.restart"
 
