@@ -8,6 +8,10 @@
 2. The project's own overhead (rendering, parsing, fitting, pose fitting) as a
    share of a quick preparation and collapse.
 3. .vtu parsing speed for a 10,000-sphere LIGGGHTS dump.
+4. What a collapse's checkpoints cost: the same collapse with a checkpoint after every chunk and
+   with none, in the same run; the time outside LIGGGHTS's loops (set-ups, and the restarts
+   written) per checkpoint, and that as a share of a simulated second of collapse (the default
+   is one checkpoint per simulated second).
 """
 from __future__ import annotations
 
@@ -79,6 +83,24 @@ def main() -> None:
         frame = read_frame(big / "bed.vtu")
     dt = (time.perf_counter() - t) / n
     print(f".vtu parsing: {len(frame.points)}-sphere dump in {dt * 1e3:.1f} ms = {1 / dt:.1f} dumps/s")
+
+    # checkpoints: every chunk (5 periods) against none, the same prepared column
+    import shutil
+
+    walls = {}
+    for every in (0.0, 5 / 30):  # the one run name: each in its own copy of the prepared column
+        copy = root / f"every{every:.3f}" / Path(prep["run_dir"]).name
+        shutil.copytree(prep["run_dir"], copy, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
+        r = column.collapse(copy, spec, 2.0, t_collapse=1.0, checkpoint_every=every)
+        log = (Path(r["run_dir"]) / "log.liggghts").read_text()
+        loops = sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", log))
+        walls[every] = (r["wall_seconds"], loops, len(re.findall(r"^DEM_CHECKPOINT", log, flags=re.M)), r["sim_seconds"])
+    (w0, l0, _, sim), (w1, l1, n, _) = walls[0.0], walls[5 / 30]
+    per = ((w1 - l1) - (w0 - l0)) / n
+    size = (Path(prep["run_dir"]) / "column.restart").stat().st_size
+    print(f"checkpoints: {n} in {sim:.2f} simulated s; outside LIGGGHTS's loops {w1 - l1:.2f} s against {w0 - l0:.2f} s "
+          f"without: {per * 1e3:.0f} ms per checkpoint of ~{size / 1e6:.1f} MB; at one per simulated s "
+          f"({w0 / sim:.0f} s of wall each): {per / (w0 / sim):.2%} (wall {w1:.1f} s against {w0:.1f} s)")
     print(f"(runs kept in {root})")
 
 
