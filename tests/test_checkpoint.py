@@ -109,3 +109,45 @@ def test_status_says_where_an_interrupted_collapse_resumes(tmp_path):
     io.write_json(tmp_path / "timing.json", {"t0_step": 1000, "dt": 1e-3, "collapse_steps": 40300})
     (tmp_path / "checkpoint.13300.restart").write_bytes(b"r")
     assert checkpoint_note(tmp_path) == "checkpoint at 12.3 of 40.3 s"
+
+
+def test_folding_after_the_resume_step_was_recorded_changes_nothing(tmp_path):
+    """Interrupted after timing.json took the step and before the next attempt wrote anything: the
+    next resume folds with last == upto, and keeps the rows as they were."""
+    series(tmp_path / "h_phase.txt", range(0, 501, 100))
+    series(tmp_path / "h_mean.txt", range(100, 501, 100))
+    series(tmp_path / "h_phase.resume.txt", range(200, 801, 100), offset=1.0)  # the attempt before, 200 -> 800
+    before = (tmp_path / "h_phase.txt").read_text()
+    fold_resumed_series(tmp_path, 500, 500)
+    assert (tmp_path / "h_phase.txt").read_text() == before
+
+
+def test_a_line_cut_to_its_step_is_not_kept(tmp_path):
+    series(tmp_path / "h_phase.txt", range(0, 301, 100), tail="400\n")
+    series(tmp_path / "h_mean.txt", range(100, 301, 100))
+    fold_resumed_series(tmp_path, None, 400)
+    assert read_series(tmp_path, "h_phase", None)[:, 0].tolist() == [0, 100, 200, 300]
+    assert "\n400" not in (tmp_path / "h_phase.txt").read_text()
+
+
+def test_a_fresh_start_removes_what_an_earlier_attempt_could_lend_it(tmp_path):
+    from dem.liggghts.checkpoint import logged_h0, remove_attempt_outputs
+
+    names = ["log.liggghts", "stdout.txt", "resume.in", "h_phase.txt", "h_mean.txt", "h_phase.resume.txt",
+             "checkpoint.100.restart", "checkpoint.tmp", "restart_forced_liggghts_123.data", "log.to100.liggghts",
+             "stdout.to100.2.txt"]
+    for name in names + ["collapse.in", "timing.json", "params.json", "attempts.jsonl"]:
+        (tmp_path / name).write_text("DEM_STOP 5\n")
+    remove_attempt_outputs(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["attempts.jsonl", "collapse.in", "params.json", "timing.json"]
+    assert logged_h0(tmp_path) is None
+    (tmp_path / "log.to100.liggghts").write_text("x\nDEM_H0 0.00812345678901234\n")
+    assert logged_h0(tmp_path) == 0.00812345678901234  # the first attempt's, at full precision
+
+
+def test_a_resume_from_the_checkpoint_before_keeps_the_rows_up_to_it(tmp_path):
+    """The last resume (from 600) failed; the next resumes from the checkpoint before, at 400."""
+    series(tmp_path / "h_phase.txt", range(0, 601, 100))
+    series(tmp_path / "h_mean.txt", range(100, 601, 100))
+    fold_resumed_series(tmp_path, 600, 400)
+    assert read_series(tmp_path, "h_phase", None)[:, 0].tolist() == [0, 100, 200, 300, 400]

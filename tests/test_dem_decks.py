@@ -40,7 +40,8 @@ def golden_context(kind):
     else:
         ctx.update({"restart": "../column.restart", "tube_removal": "instant", "lift_speed": 0.05, "lift_steps": 0,
                     "dump_every": 52020, "collapse_steps": 286110, "chunk_steps": 26010,
-                    "checkpoint": {"chunks": 6, "rounds": 1, "last": 5, "start": 104040}, "resume": None,
+                    "checkpoint": {"chunks": 6, "rounds": 1, "last": 5, "start": 104040, "older": 104040},
+                    "resume": None,
                     "stop_fraction": 0.25, "bodies": 140, "contact_windows": [], "contact_every": 0,
                     "wait_steps": 0, "mesh_suffix": "", "grow_box": None, "plate_id": "plate"})
     return ctx
@@ -304,3 +305,51 @@ def test_paper_preset_material_is_refined_not_replaced_by_overrides():
     assert spec.material.youngs == 1.0e8 and spec.material.friction == 0.8
     assert column_spec(0.4, preset="paper", material={"youngs": 1e7}).material.youngs == 1e7
     assert column_spec(0.4).material.youngs == 1e7 and column_spec(0.4).dt_fraction == 0.2
+
+
+def _walls_at_end(deck: str) -> tuple[set, list]:
+    """(the mesh fixes still defined at the end of ``deck``, the meshes of its last wall fix)."""
+    meshes, walls = set(), []
+    for line in deck.splitlines():
+        words = line.split()
+        if len(words) >= 4 and words[0] == "fix" and words[3] == "mesh/surface":
+            meshes.add(words[1])
+        elif words[:1] == ["unfix"]:
+            meshes.discard(words[1])
+        elif len(words) >= 4 and words[0] == "fix" and words[3] == "wall/gran":
+            walls = words[words.index("meshes") + 1:]
+    return meshes, walls
+
+
+@pytest.mark.parametrize("case", ["instant", "lift", "kept", "instant-wide", "kept-wide", "lift-fresh", "kept-fresh"])
+def test_a_resume_deck_has_the_meshes_and_walls_the_run_had_at_its_checkpoints(tmp_path, monkeypatch, case):
+    """The contact histories of the walls are in the checkpoint under the IDs of the mesh and wall
+    fixes that stood when it was written; the resume deck must define those, the lifted tube aside
+    (it is in no wall), and vibrate the same plate; its h0 is the one given, and it writes its own series."""
+    from dem import io
+    from dem.liggghts.column import Collapse, Preparation
+
+    monkeypatch.delenv("DEM_TEMPLATES", raising=False)
+    spec = column_spec(0.4)
+    prep, _ = stage_input(Preparation(spec, tmp_path))
+    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
+                                              "column_height": 0.0175, "run_dir": str(prep.path)})
+    (prep.path / "column.restart").write_text("")
+    removal, *rest = case.split("-")
+    own = {"plate_half_width": 0.2} if "wide" in rest else {"tangential": "no_history"} if "fresh" in rest else {}
+    stage = Collapse(prep.path, spec, 2.0, tube_removal=removal, collapse_set=own)
+    run = stage.run_dir()
+    ctx, _ = stage._deck_context(run)
+    fresh = render("collapse.lmp.j2", ctx)
+    resume = render("collapse.lmp.j2", {**ctx, "restart": "checkpoint.999.restart",
+                                        "resume": {"step": 999, "h0": "0.0081234567"}})
+    meshes, walls = _walls_at_end(fresh)
+    r_meshes, r_walls = _walls_at_end(resume)
+    assert r_walls == walls and set(walls) <= r_meshes
+    assert r_meshes == (meshes - {"tube"} if removal == "lift" else meshes) - ({"tube_fresh"} if removal == "lift" else set())
+    shake = [line for line in fresh.splitlines() if line.startswith("fix shake")]
+    assert shake and shake == [line for line in resume.splitlines() if line.startswith("fix shake")]
+    assert "read_restart    checkpoint.999.restart" in resume and "variable h0 equal 0.0081234567" in resume
+    assert "h_phase.resume.txt" in resume and "h_phase.resume.txt" not in fresh
+    for word in ("change_box", "fix lift", "compute contacts", "run 0"):
+        assert word not in resume

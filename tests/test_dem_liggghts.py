@@ -1,6 +1,7 @@
 """Decks run by the real LIGGGHTS binary (marker ``liggghts``; never skipped in CI)."""
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -386,16 +387,18 @@ def _interrupt_after_checkpoint(run_once, collapse_glob, min_step):
     return raised[0]
 
 
-@pytest.mark.parametrize("tube_removal, own", [("instant", {}), ("kept", {"plate_half_width": 0.08})],
-                         ids=["instant", "kept-wide-plate"])
-def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path, tube_removal, own):
+@pytest.mark.parametrize("tube_removal, own, corrupt", [("instant", {}, True), ("kept", {"plate_half_width": 0.08}, False)],
+                         ids=["instant-newest-checkpoint-corrupt", "kept-wide-plate"])
+def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path, tube_removal, own, corrupt):
     """Writing checkpoints leaves h(t) bit for bit as it is without.  A collapse interrupted after a
     checkpoint resumes from it when run again: its h(t) up to the
     checkpoint is the interrupted attempt's, bit for bit as an uninterrupted run's; the resumed state is
     the checkpointed one (h at the resume step as the uninterrupted run's); after it the two runs part
     only as granular restarts do (LIGGGHTS: velocities at full, not half, steps), < 1 % in the first
-    period; the record is whole (every period, every frame once), and no checkpoint is left."""
-    from dem.liggghts.checkpoint import read_series
+    period; the record is whole (every period, every frame once), and no checkpoint is left.  Two
+    checkpoints are kept: when the newest is unreadable (a crash while it was written), the resume
+    from it fails, and the next run resumes from the one before."""
+    from dem.liggghts.checkpoint import checkpoint_path, checkpoint_steps, read_series
     from dem.store import RunDir
 
     spec, _, prep = prepared
@@ -416,11 +419,23 @@ def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path,
     assert isinstance(exc, KeyboardInterrupt)
     run_dir = next(copies[1].glob("collapse-g2.500-*"))
     assert not (run_dir / "result.json").exists()
+    kept = checkpoint_steps(run_dir)
+    assert len(kept) == 2  # the newest and the one before
+    outcomes = ["interrupted", "done"]
+    if corrupt:
+        checkpoint_path(run_dir, kept[-1]).write_bytes(b"cut short")
+        with pytest.raises(LiggghtsRunError):
+            collapse(copies[1], spec, 2.5, **kw)
+        outcomes = ["interrupted", "failed", "done"]
     res = collapse(copies[1], spec, 2.5, **kw)
     assert Path(res["run_dir"]) == run_dir
-    assert [a["outcome"] for a in RunDir(run_dir).attempts()] == ["interrupted", "done"]
+    assert [a["outcome"] for a in RunDir(run_dir).attempts()] == outcomes
     tm = json.loads((run_dir / "timing.json").read_text())
-    (step,) = tm["resumed_from"]
+    step = tm["resumed_from"][-1]
+    assert tm["resumed_from"] == ([kept[-1]] if corrupt else []) + [kept[0] if corrupt else kept[-1]]
+    assert res["resumed_from"] == tm["resumed_from"]
+    assert tm["h0"] == float(re.search(r"^DEM_H0 (\S+)", (Path(ref["run_dir"]) / "log.liggghts").read_text(),
+                                        flags=re.M).group(1))  # as the first attempt measured it
     spp = tm["steps_per_period"]
     assert (step - tm["t0_step"]) % (5 * spp) == 0 and step < tm["t0_step"] + tm["collapse_steps"]
     assert (run_dir / "resume.in").exists() and (run_dir / f"log.to{step}.liggghts").exists()
@@ -444,7 +459,8 @@ def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path,
 
 def test_a_collapse_whose_liggghts_run_finished_is_read_not_run_again(prepared, tmp_path):
     """Interrupted after LIGGGHTS ended (DEM_STOP logged) but before its record was written: the
-    next run reads the outputs, and runs nothing; after a failed attempt it runs again."""
+    next run reads the outputs, and runs nothing; after a failed attempt it runs again (from the
+    start: this short record has no checkpoint)."""
     spec, _, prep = prepared
     dst = tmp_path / Path(prep["run_dir"]).name
     shutil.copytree(prep["run_dir"], dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))

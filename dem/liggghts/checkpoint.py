@@ -36,10 +36,15 @@ def deck_digest(text: str) -> str:
     return hashlib.sha256("\n".join(kept).encode()).hexdigest()
 
 
+def checkpoint_steps(run_dir) -> list[int]:
+    """The steps of the complete checkpoints in ``run_dir``, oldest first."""
+    return sorted(int(m.group(1)) for p in Path(run_dir).glob(CHECKPOINT_GLOB) if (m := _CHECKPOINT.match(p.name)))
+
+
 def latest_checkpoint(run_dir) -> int | None:
     """The step of the newest complete checkpoint in ``run_dir``, or None."""
-    steps = [int(m.group(1)) for p in Path(run_dir).glob(CHECKPOINT_GLOB) if (m := _CHECKPOINT.match(p.name))]
-    return max(steps) if steps else None
+    steps = checkpoint_steps(run_dir)
+    return steps[-1] if steps else None
 
 
 def checkpoint_note(run_dir) -> str:
@@ -60,6 +65,38 @@ def checkpoint_path(run_dir, step: int) -> Path:
     return Path(run_dir) / f"checkpoint.{step}.restart"
 
 
+def remove_forced_restarts(run_dir) -> None:
+    """Delete the restarts that LIGGGHTS itself writes when a signal ends it
+    (``restart_forced_liggghts_<step>.data``: at no chunk boundary, never resumed from)."""
+    for p in Path(run_dir).glob("restart_forced_liggghts_*.data"):
+        p.unlink(missing_ok=True)
+
+
+def remove_attempt_outputs(run_dir) -> None:
+    """Before a run starts afresh: everything an earlier attempt of it wrote that a later one could
+    take for its own (logs with DEM_STOP, h(t) series, checkpoints, a resume deck)."""
+    run_dir = Path(run_dir)
+    remove_checkpoints(run_dir)
+    remove_forced_restarts(run_dir)
+    names = ["log.liggghts", "stdout.txt", "resume.in"] + [f"{n}{s}.txt" for n in SERIES for s in ("", ".resume")]
+    kept = [*run_dir.glob("log.to*.liggghts"), *run_dir.glob("stdout.to*.txt")]
+    for p in [run_dir / n for n in names] + kept:
+        p.unlink(missing_ok=True)
+
+
+def logged_h0(run_dir) -> float | None:
+    """h0 (m) as the run's first attempt logged it (``DEM_H0``, full precision), else None."""
+    run_dir = Path(run_dir)
+    for log in [run_dir / "log.liggghts", *sorted(run_dir.glob("log.to*.liggghts"))]:
+        try:
+            m = re.search(r"^DEM_H0 (\S+)", log.read_text(errors="replace"), flags=re.M)
+        except OSError:
+            continue
+        if m:
+            return float(m.group(1))
+    return None
+
+
 def remove_checkpoints(run_dir) -> None:
     """Delete every checkpoint of a run, and a temporary one that an interruption left."""
     run_dir = Path(run_dir)
@@ -69,16 +106,19 @@ def remove_checkpoints(run_dir) -> None:
 
 def _rows(path: Path) -> tuple[list[str], list[tuple[int, str]]]:
     """(comment lines, [(step, line), ...]) of an ave/time file (none if it is missing); a line
-    that does not start with a step (one cut short by the interruption) is dropped."""
+    with fewer fields than the first (one cut short by the interruption) is dropped."""
     if not path.exists():
         return [], []
-    head, rows = [], []
+    head, rows, width = [], [], None
     for line in path.read_text(errors="replace").splitlines():
         if line.startswith("#"):
             head.append(line)
-        elif line.strip():
+            continue
+        fields = line.split()
+        width = width or len(fields) or None
+        if fields and len(fields) == width:
             try:
-                rows.append((int(float(line.split()[0])), line))
+                rows.append((int(float(fields[0])), line))
             except ValueError:
                 continue
     return head, rows
@@ -94,7 +134,7 @@ def fold_resumed_series(run_dir, last: int | None, upto: int) -> None:
     for name in SERIES:
         head, main = _rows(run_dir / f"{name}.txt")
         _, resumed = _rows(run_dir / f"{name}.resume.txt")
-        cut = upto if last is None else last
+        cut = upto if last is None else min(last, upto)  # upto < last: a resume from the checkpoint before
         kept = [ln for s, ln in main if s <= cut] + [ln for s, ln in resumed if last is not None and last < s <= upto]
         io.write_text(run_dir / f"{name}.txt", "\n".join(head + kept) + "\n")
 

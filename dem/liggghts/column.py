@@ -25,8 +25,9 @@ from .. import __version__, io
 from ..errors import InputError
 from ..store import RunDir
 from .rundirs import collapse_params, collapse_prefix, prepare_params, prepare_prefix
-from .checkpoint import (CHECKPOINT_SECONDS, deck_digest, drop_resumed_series, fold_resumed_series, keep_attempt_logs,
-                         latest_checkpoint, read_series, remove_checkpoints, trim_frames, checkpoint_path)
+from .checkpoint import (CHECKPOINT_SECONDS, checkpoint_path, checkpoint_steps, deck_digest, drop_resumed_series, fold_resumed_series,
+                         keep_attempt_logs, latest_checkpoint, logged_h0, read_series, remove_attempt_outputs,
+                         remove_checkpoints, remove_forced_restarts, trim_frames)
 from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
@@ -210,6 +211,8 @@ class Stage:
         self.progress = progress
         self.exe: str | None = None
         self.plan: StepPlan | None = None  # the steps the deck goes through (write_input sets it)
+        self.deck_file: str | None = None  # the deck to run, when not ``deck`` (write_input sets it)
+        self.skip_execute = False  # write_input found LIGGGHTS's part done already
 
     # the run's identity
     def check(self) -> None:
@@ -224,11 +227,15 @@ class Stage:
         raise NotImplementedError
 
     def execute(self, run: RunDir) -> None:
+        """Run the deck that write_input wrote (``deck_file``; none when it set ``skip_execute``)."""
+        if self.skip_execute:
+            return
         progress = None
         if self.progress and self.plan is not None:
             options = self.progress if isinstance(self.progress, dict) else {}
             progress = RunProgress(self.plan, **{"desc": f"{self.deck.split('.')[0]} {run.name}", **options})
-        execute(run.path, self.deck, self.exe, timeout=self.timeout, mpi_procs=self.mpi_procs, progress=progress)
+        execute(run.path, self.deck_file or self.deck, self.exe, timeout=self.timeout, mpi_procs=self.mpi_procs,
+                progress=progress)
 
     def read_results(self, run: RunDir) -> dict:
         raise NotImplementedError
@@ -296,10 +303,14 @@ class Stage:
         result.update(self.summary(result))
         result["software"] = {**io.provenance(), "liggghts": binary_version(self.exe), "mpi_procs": self.mpi_procs}
         result["outputs"] = list(self.required)  # what must stand beside result.json for the run to be done
-        for forced in run.path.glob("restart_forced_liggghts_*.data"):  # LIGGGHTS's own, when a signal ended it
-            forced.unlink(missing_ok=True)
         run.write_result(result)
+        self.finish(run)
         return result
+
+    def finish(self, run: RunDir) -> None:
+        """After the record is written: remove what only an unfinished run needs (the restarts
+        that LIGGGHTS itself writes when a signal ends it)."""
+        remove_forced_restarts(run.path)
 
 
 class Preparation(Stage):
@@ -483,7 +494,6 @@ class Collapse(Stage):
                  collapse_set: dict | None = None, checkpoint_every: float = CHECKPOINT_SECONDS, **kw):
         super().__init__(spec, **kw)
         self.checkpoint_every = checkpoint_every
-        self.deck_file, self.skip_execute = COLLAPSE_DECK, False
         self.collapse_set = collapse_set or {}
         self.prep_dir = Path(prep_dir)
         self.gamma = gamma
@@ -519,19 +529,22 @@ class Collapse(Stage):
         return self.prep_dir, collapse_prefix(self.gamma), params
 
     def write_input(self, run: RunDir) -> None:
-        """The deck and its files, for a fresh run; or, when the run holds a checkpoint of the deck
-        it would render now, the deck that resumes from it (``resume.in``); or nothing, when
-        LIGGGHTS already finished this deck and only the reading was cut short."""
+        """The deck and its files, for a fresh run; or, when the run holds a checkpoint of what it
+        would simulate now, the deck that resumes from it (``resume.in``); or nothing, when
+        LIGGGHTS already finished it and only the reading was cut short."""
         ctx, timing = self._deck_context(run)
-        deck = render(self.template, ctx, self.template_dir, run=str(run.path))
+        # what the deck simulates, whatever its checkpoints: a run may resume under another interval
+        timing["deck_digest"] = deck_digest(render(self.template, {**ctx, "checkpoint": self._checkpoints(
+            ctx["checkpoint"]["rounds"] * ctx["checkpoint"]["chunks"] + ctx["checkpoint"]["last"],
+            ctx["checkpoint"]["start"], every=0)}, self.template_dir, run=str(run.path)))
         self.deck_file, self.skip_execute = COLLAPSE_DECK, False
-        step = self._resumable(run, deck, timing)
+        step = self._resumable(run, timing)
         if step == "finished":
             self.skip_execute, self.plan = True, None
         elif step is not None:
             self._write_resume(run, ctx, timing, step)
         else:
-            self._write_fresh(run, deck, timing)
+            self._write_fresh(run, render(self.template, ctx, self.template_dir, run=str(run.path)), timing)
 
     def _deck_context(self, run: RunDir) -> tuple[dict, dict]:
         """(the template's context, timing.json's record) of this collapse; touches no file."""
@@ -578,28 +591,30 @@ class Collapse(Stage):
             timing["collapse_set"] = self.collapse_set
         return ctx, timing
 
-    def _checkpoints(self, n_chunks: int, start: int) -> dict:
+    def _checkpoints(self, n_chunks: int, start: int, every: float | None = None) -> dict:
         """The chunk loop's plan: ``rounds`` of ``chunks`` chunks, each round ending in a checkpoint
-        (about every ``checkpoint_every`` s; none when 0), then ``last`` chunks without one (at
-        least 1, so that no checkpoint is written at the end).  ``start``: the step the loop starts at."""
-        if self.checkpoint_every:
-            per = max(1, int(math.ceil(self.checkpoint_every * self.spec.f / self.spec.chunk_periods)))
+        (about every ``every`` s, by default ``checkpoint_every``; none when 0), then ``last`` chunks
+        without one (at least 1, so that no checkpoint is written at the end).  ``start``: the step
+        the loop starts at."""
+        every = self.checkpoint_every if every is None else every
+        if every:
+            per = max(1, int(math.ceil(every * self.spec.f / self.spec.chunk_periods)))
             rounds = (n_chunks - 1) // per
         else:
             per, rounds = 0, 0
-        return {"chunks": per, "rounds": rounds, "last": n_chunks - rounds * per, "start": start}
+        return {"chunks": per, "rounds": rounds, "last": n_chunks - rounds * per, "start": start, "older": start}
 
-    def _resumable(self, run: RunDir, deck: str, timing: dict):
+    def _resumable(self, run: RunDir, timing: dict):
         """"finished" (LIGGGHTS ended this deck, DEM_STOP in its log, and the last attempt did not
-        fail), the step of the newest checkpoint of this deck (also after a failure such as a
-        timeout), or None (start afresh: no checkpoint, or one of another deck)."""
+        fail), the step of the newest checkpoint of what this deck simulates (also after a failure
+        such as a timeout; one from which a resume failed is removed, and the older one taken), or
+        None (start afresh: no checkpoint, or a run of another deck)."""
         run_dir = run.path
         try:
-            same = deck_digest((run_dir / COLLAPSE_DECK).read_text()) == deck_digest(deck)
             before = io.read_json(run_dir / "timing.json")
         except (OSError, ValueError):
             return None
-        if not same or before.get("collapse_steps") != timing["collapse_steps"]:
+        if not isinstance(before, dict) or any(before.get(k) != timing[k] for k in ("deck_digest", "collapse_steps")):
             return None
         attempts = run.attempts()
         failed = bool(attempts) and attempts[-1].get("outcome") == "failed"
@@ -609,13 +624,16 @@ class Collapse(Stage):
                 return "finished"
         except OSError:
             pass
-        return latest_checkpoint(run_dir)
+        step = latest_checkpoint(run_dir)
+        resumed = before.get("resumed_from") or []
+        if failed and step is not None and resumed and resumed[-1] == step:  # a checkpoint that fails to resume
+            checkpoint_path(run_dir, step).unlink(missing_ok=True)
+            step = latest_checkpoint(run_dir)
+        return step
 
     def _write_fresh(self, run: RunDir, deck: str, timing: dict) -> None:
         spec, prep, run_dir, prep_dir = self.spec, self.prep, run.path, self.prep_dir
-        remove_checkpoints(run_dir)
-        for name in ("h_phase.resume.txt", "h_mean.resume.txt"):
-            (run_dir / name).unlink(missing_ok=True)
+        remove_attempt_outputs(run_dir)  # of an earlier attempt (another deck's, say): none may be taken for this one's
         frames = run_dir / "frames"
         if frames.exists():
             shutil.rmtree(frames)
@@ -635,43 +653,44 @@ class Collapse(Stage):
                              markers={"DEM_STOP": lambda v, k, step: v})
 
     def _write_resume(self, run: RunDir, ctx: dict, timing: dict, step: int) -> None:
-        """Resume from the checkpoint at ``step``: the earlier attempts' h(t) rows up to it kept,
-        their frames after it removed, their logs kept aside, ``resume.in`` rendered."""
+        """Resume from the checkpoint at ``step``: the earlier attempts' logs kept aside, their h(t)
+        rows up to it kept, their frames after it removed, ``resume.in`` rendered."""
         run_dir = run.path
-        before = io.read_json(run_dir / "timing.json")
-        resumed = list(before.get("resumed_from", []))
-        fold_resumed_series(run_dir, resumed[-1] if resumed else None, step)
-        io.write_json(run_dir / "timing.json", {**before, "resumed_from": resumed + [step]})
-        drop_resumed_series(run_dir)
-        trim_frames(run_dir, step)
-        keep_attempt_logs(run_dir, step)
         end = timing["t0_step"] + timing["collapse_steps"]
         left, rem = divmod(end - step, ctx["chunk_steps"])
         if rem or left < 1:
             raise LiggghtsOutputError(f"{run_dir}: checkpoint at step {step} is not a chunk boundary before the "
                                       f"end step {end}; remove {checkpoint_path(run_dir, step).name} to start again")
-        phase = read_series(run_dir, "h_phase", None)
-        phase = phase[phase[:, 0] >= timing["t0_step"]]
-        ctx = {**ctx, "restart": checkpoint_path(run_dir, step).name,
-               "resume": {"step": step, "h0": repr(float(phase[0, 1]))},
-               "checkpoint": self._checkpoints(int(left), step)}
+        before = io.read_json(run_dir / "timing.json")
+        h0 = before.get("h0") or logged_h0(run_dir)  # as the first attempt measured it
+        keep_attempt_logs(run_dir, step)  # first: a log with DEM_STOP must not stand for this attempt's
+        resumed = list(before.get("resumed_from", []))
+        fold_resumed_series(run_dir, resumed[-1] if resumed else None, step)
+        if h0 is None:  # runs rendered before DEM_H0 was logged: the first phase sample (6 digits)
+            phase = read_series(run_dir, "h_phase", None)
+            h0 = float(phase[phase[:, 0] >= timing["t0_step"]][0, 1])
+        io.write_json(run_dir / "timing.json", {**before, "h0": h0, "resumed_from": resumed + [step]})
+        drop_resumed_series(run_dir)
+        trim_frames(run_dir, step)
+        remove_forced_restarts(run_dir)
+        # the deck keeps two checkpoints: this one, and the one before it (any older is stale)
+        steps = checkpoint_steps(run_dir)
+        older = max((k for k in steps if k < step), default=step)
+        for k in steps:
+            if k not in (step, older):
+                checkpoint_path(run_dir, k).unlink(missing_ok=True)
+        ctx = {**ctx, "restart": checkpoint_path(run_dir, step).name, "resume": {"step": step, "h0": repr(float(h0))},
+               "checkpoint": {**self._checkpoints(int(left), step), "older": older}}
         self.deck_file = RESUME_DECK
         io.write_text(run_dir / RESUME_DECK, render(self.template, ctx, self.template_dir, run=str(run_dir)))
         self.plan = StepPlan(start=step, end=end, dt=self.spec.dt, markers={"DEM_STOP": lambda v, k, s: v})
 
-    def execute(self, run: RunDir) -> None:
-        if self.skip_execute:
-            return
-        progress = None
-        if self.progress and self.plan is not None:
-            options = self.progress if isinstance(self.progress, dict) else {}
-            progress = RunProgress(self.plan, **{"desc": f"collapse {run.name}", **options})
-        execute(run.path, self.deck_file, self.exe, timeout=self.timeout, mpi_procs=self.mpi_procs, progress=progress)
-
     def read_results(self, run: RunDir) -> dict:
-        result = read_collapse(run.path, self.prep)
-        remove_checkpoints(run.path)  # the run is whole: its checkpoints are of no more use
-        return result
+        return read_collapse(run.path, self.prep)
+
+    def finish(self, run: RunDir) -> None:
+        super().finish(run)
+        remove_checkpoints(run.path)  # the run is whole and recorded: its checkpoints are of no more use
 
 
 def check_checkpoint_every(value) -> float:
@@ -773,6 +792,8 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
         "N_mean_dem": prep.get("N_mean_dem"),
         "h0": h0, "sim_seconds": (stop_step - t0_step) * dt,
         "stopped_early": stop_step - t0_step < tm["collapse_steps"],
+        # the steps it resumed from (wall_seconds then counts the last attempt only)
+        "resumed_from": tm.get("resumed_from", []),
         "run_dir": str(run_dir),
     }
 
