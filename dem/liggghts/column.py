@@ -533,10 +533,12 @@ class Collapse(Stage):
         would simulate now, the deck that resumes from it (``resume.in``); or nothing, when
         LIGGGHTS already finished it and only the reading was cut short."""
         ctx, timing = self._deck_context(run)
-        # what the deck simulates, whatever its checkpoints: a run may resume under another interval
-        timing["deck_digest"] = deck_digest(render(self.template, {**ctx, "checkpoint": self._checkpoints(
-            ctx["checkpoint"]["rounds"] * ctx["checkpoint"]["chunks"] + ctx["checkpoint"]["last"],
-            ctx["checkpoint"]["start"], every=0)}, self.template_dir, run=str(run.path)))
+        # what the deck simulates, whatever its checkpoints (the deck without them): a run may resume
+        # under another interval
+        cp = ctx["checkpoint"]
+        plain = {**cp, "chunks": 0, "rounds": 0, "last": cp["rounds"] * cp["chunks"] + cp["last"]}
+        timing["deck_digest"] = deck_digest(render(self.template, {**ctx, "checkpoint": plain}, self.template_dir,
+                                                   run=str(run.path)))
         self.deck_file, self.skip_execute = COLLAPSE_DECK, False
         step = self._resumable(run, timing)
         if step == "finished":
@@ -591,14 +593,13 @@ class Collapse(Stage):
             timing["collapse_set"] = self.collapse_set
         return ctx, timing
 
-    def _checkpoints(self, n_chunks: int, start: int, every: float | None = None) -> dict:
+    def _checkpoints(self, n_chunks: int, start: int) -> dict:
         """The chunk loop's plan: ``rounds`` of ``chunks`` chunks, each round ending in a checkpoint
-        (about every ``every`` s, by default ``checkpoint_every``; none when 0), then ``last`` chunks
-        without one (at least 1, so that no checkpoint is written at the end).  ``start``: the step
-        the loop starts at."""
-        every = self.checkpoint_every if every is None else every
-        if every:
-            per = max(1, int(math.ceil(every * self.spec.f / self.spec.chunk_periods)))
+        (about every ``checkpoint_every`` s; none when 0), then ``last`` chunks without one (at least
+        1, so that no checkpoint is written at the end).  ``start``: the step the loop starts at;
+        ``older``: the step of the checkpoint kept before it (none yet: ``start``)."""
+        if self.checkpoint_every:
+            per = max(1, int(math.ceil(self.checkpoint_every * self.spec.f / self.spec.chunk_periods)))
             rounds = (n_chunks - 1) // per
         else:
             per, rounds = 0, 0
