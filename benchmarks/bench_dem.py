@@ -8,10 +8,10 @@
 2. The project's own overhead (rendering, parsing, fitting, pose fitting) as a
    share of a quick preparation and collapse.
 3. .vtu parsing speed for a 10,000-sphere LIGGGHTS dump.
-4. What a collapse's checkpoints cost: the same collapse with a checkpoint after every chunk and
-   with none, in the same run; the time outside LIGGGHTS's loops (set-ups, and the restarts
-   written) per checkpoint, and that as a share of a simulated second of collapse (the default
-   is one checkpoint per simulated second).
+4. What a collapse's checkpoints cost: the same collapse (chunks of one period) with a checkpoint
+   after every period and with none, in the same run, LIGGGHTS's process timed alone; its time
+   outside its loops (set-ups, and the restarts written) per checkpoint, and that as a share of a
+   simulated second of collapse (the default is one checkpoint per simulated second).
 """
 from __future__ import annotations
 
@@ -84,23 +84,37 @@ def main() -> None:
     dt = (time.perf_counter() - t) / n
     print(f".vtu parsing: {len(frame.points)}-sphere dump in {dt * 1e3:.1f} ms = {1 / dt:.1f} dumps/s")
 
-    # checkpoints: every chunk (5 periods) against none, the same prepared column
+    # checkpoints: one after every period against none, the same prepared column, LIGGGHTS timed alone
+    import dataclasses
     import shutil
 
-    walls = {}
-    for every in (0.0, 5 / 30):  # the one run name: each in its own copy of the prepared column
+    from dem.liggghts.runner import resolve_binary
+
+    per_period = dataclasses.replace(spec, chunk_periods=1)  # a checkpoint can follow every period
+    timed = {}
+    for every in (0.0, 1 / 30):  # the one run name: each in its own copy of the prepared column
         copy = root / f"every{every:.3f}" / Path(prep["run_dir"]).name
         shutil.copytree(prep["run_dir"], copy, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
-        r = column.collapse(copy, spec, 2.0, t_collapse=1.0, checkpoint_every=every)
-        log = (Path(r["run_dir"]) / "log.liggghts").read_text()
+        stage = column.Collapse(copy, per_period, 2.0, t_collapse=1.0, checkpoint_every=every)
+        run = stage.run_dir()
+        stage.exe = resolve_binary()
+        stage.write_input(run)
+        t = time.perf_counter()
+        stage.execute(run)
+        wall = time.perf_counter() - t
+        log = (run.path / "log.liggghts").read_text()
         loops = sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", log))
-        walls[every] = (r["wall_seconds"], loops, len(re.findall(r"^DEM_CHECKPOINT", log, flags=re.M)), r["sim_seconds"])
-    (w0, l0, _, sim), (w1, l1, n, _) = walls[0.0], walls[5 / 30]
+        steps = [int(x) for x in re.findall(r"^DEM_CHECKPOINT (\d+)", log, flags=re.M)]
+        size = max((p.stat().st_size for p in run.path.glob("checkpoint.*.restart")), default=0)
+        tm = io.read_json(run.path / "timing.json")
+        stop = int(re.findall(r"^DEM_STOP (\d+)", log, flags=re.M)[-1])
+        timed[every] = (wall, loops, len(steps), size, (stop - tm["t0_step"]) * tm["dt"])  # s simulated
+    (w0, l0, _, _, sim), (w1, l1, n, size, _) = timed[0.0], timed[1 / 30]
     per = ((w1 - l1) - (w0 - l0)) / n
-    size = (Path(prep["run_dir"]) / "column.restart").stat().st_size
-    print(f"checkpoints: {n} in {sim:.2f} simulated s; outside LIGGGHTS's loops {w1 - l1:.2f} s against {w0 - l0:.2f} s "
-          f"without: {per * 1e3:.0f} ms per checkpoint of ~{size / 1e6:.1f} MB; at one per simulated s "
-          f"({w0 / sim:.0f} s of wall each): {per / (w0 / sim):.2%} (wall {w1:.1f} s against {w0:.1f} s)")
+    print(f"checkpoints: {n} restarts of {size / 1e6:.2f} MB; LIGGGHTS outside its loops {w1 - l1:.2f} s against "
+          f"{w0 - l0:.2f} s without: {per * 1e3:.1f} ms per checkpoint; at the default one per simulated s, "
+          f"{per / (w0 / sim):.3%} of a simulated s of this collapse ({w0 / sim:.0f} s of LIGGGHTS each; "
+          f"wall {w1:.1f} s against {w0:.1f} s)")
     print(f"(runs kept in {root})")
 
 
