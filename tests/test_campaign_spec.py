@@ -31,7 +31,7 @@ def test_shapes_as_start_stop_step(tmp_path, shapes, expected):
     ("{start = 0.1, stop = 1.0, step = 1e-9}", "must give 1 to 10000 values"),
     ('[{shape = "c", lw = 0.4, arc_angle = 180, arc_segments = 8.9}]', "arc_segments must be a whole number"),
     ('[{shape = "c", lw = 0.4, arc_angle = 180, arc_segments = nan}]', "arc_segments must be a whole number"),
-    ("{start = 0.1, stop = 2.0, step = 0.5}", "lw must be in"),
+    ("{start = 0.1, stop = 2.0, step = 0.5}", r"lw must be 0 or in \[1e-06, 1.3\], got 1.6"),
 ])
 def test_bad_shape_ranges_are_one_line_errors(tmp_path, shapes, match):
     path = tmp_path / "s.toml"
