@@ -72,8 +72,10 @@ def test_frames_after_the_checkpoint_are_removed(tmp_path):
     (tmp_path / "frames").mkdir()
     for s in (0, 5000, 10000, 15000):
         (tmp_path / "frames" / f"f_{s}.vtu").write_text("x")
-    assert trim_frames(tmp_path, 10000) == 1
-    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["f_0.vtu", "f_10000.vtu", "f_5000.vtu"]
+        (tmp_path / "frames" / f"f_boundingBox_{s}.vtr").write_text("x")
+    assert trim_frames(tmp_path, 10000) == 2
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == [
+        "f_0.vtu", "f_10000.vtu", "f_5000.vtu", "f_boundingBox_0.vtr", "f_boundingBox_10000.vtr", "f_boundingBox_5000.vtr"]
 
 
 @pytest.mark.parametrize("n_chunks", [1, 2, 6, 7, 12, 13, 100])

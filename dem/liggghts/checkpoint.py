@@ -23,7 +23,7 @@ CHECKPOINT_SECONDS = 1.0
 
 CHECKPOINT_GLOB = "checkpoint.*.restart"
 _CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
-_FRAME = re.compile(r"^f_(\d+)\.vtu$")
+_FRAME = re.compile(r"^f_(?:boundingBox_)?(\d+)\.vt[ur]$")  # a frame, and the bounding box LIGGGHTS writes beside it
 #: the ave/time outputs of a collapse deck, without their ``.txt``
 SERIES = ("h_phase", "h_mean")
 
@@ -161,9 +161,10 @@ def read_series(run_dir, name: str, last: int | None):
 
 
 def trim_frames(run_dir, upto: int) -> int:
-    """Delete the frames after step ``upto`` (the resumed run writes them again); how many."""
+    """Delete the frames (and their bounding boxes) after step ``upto`` (the resumed run writes them
+    again); how many files."""
     n = 0
-    for p in (Path(run_dir) / "frames").glob("f_*.vtu"):
+    for p in (Path(run_dir) / "frames").glob("f_*.vt?"):
         m = _FRAME.match(p.name)
         if m and int(m.group(1)) > upto:
             p.unlink()
