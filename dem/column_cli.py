@@ -51,9 +51,10 @@ def add_parser(sub) -> None:
                                 "column): f, friction, wall_friction, tube_friction, restitution, "
                                 "rolling_friction, tangential; e.g. tangential=no_history, f=15")
             p.add_argument("--jobs", type=COUNT, default=2, help="collapses run side by side (default 2)")
-            p.add_argument("--checkpoint-every", type=float, default=CHECKPOINT_SECONDS, metavar="SECONDS",
-                           help="simulated seconds between a collapse's checkpoints, from which an interrupted "
-                                f"collapse resumes when run again (default {CHECKPOINT_SECONDS:g}; 0: none)")
+        p.add_argument("--checkpoint-every", type=float, default=CHECKPOINT_SECONDS, metavar="SECONDS",
+                       help="simulated seconds between checkpoints (of a collapse's vibration, of a preparation's "
+                            "first shaking), from which an interrupted run resumes when run again (default "
+                            f"{CHECKPOINT_SECONDS:g}; 0: none)")
     add_fit_parser(cs)
     cs.add_parser("params", help="the column parameters (--set KEY=VALUE): type, unit, allowed range, presets")
 
@@ -129,9 +130,12 @@ def run(args) -> int:
     spec = column_spec(lw, args.seed, args.preset, shape=shape, **parse_overrides(args.set))
     templates_digest(args.templates)
     progress = not args.no_progress
+    from .liggghts.column import check_checkpoint_every
+
+    check_checkpoint_every(args.checkpoint_every)
     if args.column_command == "prepare":
         res = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
-                      on_wait=waiting_note)
+                      on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
         print(json.dumps({k: res[k] for k in ("lw", "seed", "bodies", "lost_bodies", "phi_f", "column_height",
                                                "N_mean_dem", "wall_seconds", "run_dir")}))
         return 0
@@ -146,16 +150,15 @@ def run(args) -> int:
     gammas = list(dict.fromkeys(gammas))  # a Gamma given twice is one run
     for g in gammas:
         check_gamma(g)
-    from .liggghts.column import _contact_windows, check_checkpoint_every
+    from .liggghts.column import _contact_windows
     from .liggghts.protocol import PARAM, collapse_overrides, with_collapse_overrides
 
     t_record = spec.t_collapse if args.t_collapse is None else PARAM["t_collapse"].parse(args.t_collapse)
     contacts = parse_contact_windows(args.contact_windows, args.contact_every)
     collapse_set = collapse_overrides(args.collapse_set)
     _contact_windows(with_collapse_overrides(spec, collapse_set), contacts, t_record)  # checked before the preparation
-    check_checkpoint_every(args.checkpoint_every)
     prep = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
-                   on_wait=waiting_note)
+                   on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
         # one bar per collapse running side by side, each on its own line
         futures = [pool.submit(collapse, prep["run_dir"], spec, g, args.t_collapse, 10, args.tube_removal,

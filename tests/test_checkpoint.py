@@ -1,5 +1,5 @@
-"""Checkpoints of collapse runs: the file-level pieces (no LIGGGHTS; the resume itself is in
-test_dem_liggghts.py)."""
+"""Checkpoints of collapse and preparation runs: the file-level pieces (no LIGGGHTS; the resumes
+themselves are in test_dem_liggghts.py)."""
 import numpy as np
 import pytest
 
@@ -153,3 +153,79 @@ def test_a_resume_from_the_checkpoint_before_keeps_the_rows_up_to_it(tmp_path):
     series(tmp_path / "h_mean.txt", range(100, 601, 100))
     fold_resumed_series(tmp_path, 600, 400)
     assert read_series(tmp_path, "h_phase", None)[:, 0].tolist() == [0, 100, 200, 300, 400]
+
+
+def _prep_log(steps, vib=1000, waves=3, tail=""):
+    """A preparation log: ``waves`` pour waves, the first shaking from ``vib``, a thermo row and a
+    DEM_CHECKPOINT line at each of ``steps``, then ``tail``."""
+    head = "".join(f"DEM_WAVE\nINFO: Particle insertion ins: inserted 4 particle templates at step {k}\n"
+                   for k in range(waves))
+    body = "".join(f"{s} 0.1 13\nDEM_CHECKPOINT {s}\n" for s in steps)
+    return head + f"DEM_VIB_START {vib}\n" + body + tail
+
+
+def test_the_log_history_is_cut_at_each_resume_step_through_a_chain_of_attempts(tmp_path):
+    from dem.liggghts.checkpoint import LOG_HISTORY, cut_log_history, log_history, pour_waves, vib_start
+
+    # attempt 1: checkpoints at 2000 and 3000, then a top-up begun (cut short); it resumes from 3000
+    (tmp_path / "log.liggghts").write_text(_prep_log([2000, 3000], tail="4000 0.1 13\nDEM_TOPUP 1\nDEM_WAVE\n"))
+    cut_log_history(tmp_path, 3000)
+    keep_attempt_logs(tmp_path, 3000)
+    hist = (tmp_path / LOG_HISTORY).read_text()
+    assert hist.endswith("DEM_CHECKPOINT 3000\n") and "DEM_TOPUP" not in hist
+    assert pour_waves(hist) == 3 and vib_start(hist) == 1000  # a top-up's waves do not count
+    # attempt 2 (from 3000) writes a checkpoint at 4000 and fails; attempt 3 falls back to 3000 again
+    (tmp_path / "log.liggghts").write_text("3000 0.1 13\n4000 0.1 13\nDEM_CHECKPOINT 4000\n5000 0.1 13\n")
+    cut_log_history(tmp_path, 4000)
+    cut_log_history(tmp_path, 4000)  # again, as after an interruption before the log was set aside
+    keep_attempt_logs(tmp_path, 4000)
+    assert log_history(tmp_path).count("DEM_CHECKPOINT") == 3 and log_history(tmp_path).endswith("CHECKPOINT 4000\n")
+    (tmp_path / "log.liggghts").write_text("ERROR: cannot open restart\n")  # the failed resume from 4000
+    cut_log_history(tmp_path, 3000)
+    assert (tmp_path / LOG_HISTORY).read_text() == hist
+    with pytest.raises(ValueError, match="no DEM_CHECKPOINT 7000"):
+        cut_log_history(tmp_path, 7000)
+
+
+def test_a_resume_keeps_the_checkpoint_and_the_one_before_it(tmp_path):
+    from dem.liggghts.checkpoint import checkpoint_steps, keep_newest_two
+
+    for k in (1000, 2000, 3000, 4000):
+        (tmp_path / f"checkpoint.{k}.restart").write_bytes(b"r")
+    assert keep_newest_two(tmp_path, 3000) == 2000
+    assert checkpoint_steps(tmp_path) == [2000, 3000]  # 4000 (a failed resume's) and 1000 (stale) go
+    assert keep_newest_two(tmp_path, 2000) == 2000 and checkpoint_steps(tmp_path) == [2000]
+
+
+@pytest.mark.parametrize("t_prep", [0.1, 1.0, 20.0, 20.5])
+def test_a_preparation_shakes_in_chunks_whatever_its_checkpoints(t_prep):
+    from dem.liggghts.column import Preparation, _steps
+
+    spec = column_spec(0.4, t_prep=t_prep, chunk_periods=5)
+    steps = _steps(spec, t_prep + spec.ramp_periods / spec.f)
+    on = Preparation(spec, "unused", checkpoint_every=1.0)._checkpoints(steps, "${now}", "${now}")
+    off = Preparation(spec, "unused", checkpoint_every=0)._checkpoints(steps, "${now}", "${now}")
+    chunk = 5 * spec.steps_per_period
+    for plan in (on, off):
+        assert plan["chunk"] == chunk and plan["tail"] < chunk
+        assert (plan["rounds"] * plan["per"] + plan["last"]) * chunk + plan["tail"] == steps
+    assert off["rounds"] == 0 and on["per"] == 6  # 1 s at 30 Hz: 6 chunks of 5 periods
+    assert on["rounds"] == max(0, (steps // chunk - 1) // 6) and (on["last"] >= 1 or steps < chunk)
+
+
+def test_status_says_where_an_interrupted_preparation_resumes(tmp_path):
+    from dem import io
+    from dem.liggghts.checkpoint import checkpoint_note
+
+    io.write_json(tmp_path / "prep_plan.json", {"dt": 1e-3, "shake_steps": 20300})
+    (tmp_path / "log.liggghts").write_text(_prep_log([13300]))
+    (tmp_path / "checkpoint.13300.restart").write_bytes(b"r")
+    assert checkpoint_note(tmp_path) == "checkpoint at 12.3 of 20.3 s of shaking"
+
+
+def test_a_preparations_frames_after_the_checkpoint_are_removed(tmp_path):
+    (tmp_path / "prep_frames").mkdir()
+    for s in (900, 5000, 12000):
+        (tmp_path / "prep_frames" / f"p_{s}.vtu").write_text("x")
+    assert trim_frames(tmp_path, 5000, "prep_frames") == 1
+    assert sorted(p.name for p in (tmp_path / "prep_frames").iterdir()) == ["p_5000.vtu", "p_900.vtu"]

@@ -35,6 +35,9 @@ def golden_context(kind):
             "prep_dump_every": 0,
             "settle_steps": 23410, "shake_steps": 208080, "rest_steps": 20808,
             "restart_out": "column.restart", "dump_out": "column.vtu",
+            "checkpoint": {"chunk": 26010, "per": 6, "rounds": 1, "last": 2, "tail": 0, "start": "${now}",
+                           "older": "${now}"},
+            "resume": None,
         })
         ctx["vib"]["t0_step"] = "${now}"
     else:

@@ -356,9 +356,9 @@ def test_a_collapse_on_a_wider_plate_grows_the_domain_and_keeps_the_bodies(prepa
     assert sorted(p.name for p in Path(prep["run_dir"]).iterdir()) == before  # nothing written
 
 
-def _interrupt_after_checkpoint(run_once, collapse_glob, min_step):
-    """Run ``run_once`` in a thread and interrupt it (stop_all, as Ctrl-C does) once its collapse holds a
-    checkpoint at step >= ``min_step(timing)``; the exception it raised."""
+def _interrupt_after_checkpoint(run_once, run_glob, min_step):
+    """Run ``run_once`` in a thread and interrupt it (stop_all, as Ctrl-C does) once its run holds a
+    checkpoint at step >= ``min_step(run_dir)``; the exception it raised."""
     import threading
     import time
 
@@ -376,15 +376,19 @@ def _interrupt_after_checkpoint(run_once, collapse_glob, min_step):
     t = threading.Thread(target=work)
     t.start()
     while t.is_alive():
-        runs = list(collapse_glob())
+        runs = list(run_glob())
         step = latest_checkpoint(runs[0]) if runs else None
-        if step is not None and step >= min_step(json.loads((runs[0] / "timing.json").read_text())):
+        if step is not None and step >= min_step(runs[0]):
             stop_all(KeyboardInterrupt())
             break
         time.sleep(0.05)
     t.join(60)
     assert raised, "the collapse finished before it could be interrupted"
     return raised[0]
+
+
+def _timing(run_dir):
+    return json.loads((run_dir / "timing.json").read_text())
 
 
 @pytest.mark.parametrize("tube_removal, own, corrupt", [("instant", {}, True), ("kept", {"plate_half_width": 0.08}, False)],
@@ -415,7 +419,7 @@ def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path,
                           read_ave_time(Path(plain["run_dir"]) / "h_phase.txt"))  # checkpoints change nothing
     exc = _interrupt_after_checkpoint(lambda: collapse(copies[1], spec, 2.5, **kw),
                                       lambda: copies[1].glob("collapse-g2.500-*"),
-                                      lambda tm: tm["t0_step"] + 3 * 5 * tm["steps_per_period"])
+                                      lambda d: _timing(d)["t0_step"] + 3 * 5 * _timing(d)["steps_per_period"])
     assert isinstance(exc, KeyboardInterrupt)
     run_dir = next(copies[1].glob("collapse-g2.500-*"))
     assert not (run_dir / "result.json").exists()
@@ -479,3 +483,66 @@ def test_a_collapse_whose_liggghts_run_finished_is_read_not_run_again(prepared, 
     third = collapse(dst, spec, 2.5, dump_periods=2)
     assert (run_dir / "stdout.txt").stat().st_mtime_ns != stamp
     assert third["t50"] == first["t50"]  # the same seed, the same run
+
+
+def test_an_interrupted_preparation_resumes_from_its_checkpoint(tmp_path):
+    """A preparation checkpoints its first shaking without changing it (the column bit for bit as
+    without checkpoints).  Interrupted after a checkpoint, with the newest checkpoint then cut short,
+    it resumes (after one failed attempt) from the one before: the pour is not run again, the series
+    and frames up to the resume step are the uninterrupted run's, the resumed state is the
+    checkpointed one, and the top-ups after it run; the record reads the whole trajectory's log."""
+    from dem.liggghts.checkpoint import checkpoint_path, checkpoint_steps, read_series
+    from dem.store import RunDir
+    from dem.liggghts.runner import LiggghtsRunError
+
+    # a pour far too low, topped up after the shaking; 30 periods of shaking = 6 chunks of 5 periods
+    spec = tiny_spec(seed=5, t_prep=28 / 30, phi_prep=0.04, height_tolerance=0.1, t_topup=2 / 30, max_topups=3,
+                     prep_dump_periods=1)
+    ref = prepare(spec, tmp_path / "reference", checkpoint_every=5 / 30)
+    plain = prepare(spec, tmp_path / "plain", checkpoint_every=0)
+    ref_dir, plain_dir = Path(ref["run_dir"]), Path(plain["run_dir"])
+    assert np.array_equal(read_frame(ref_dir / "column.vtu").points, read_frame(plain_dir / "column.vtu").points)
+    assert (ref_dir / "prep_series.txt").read_text() == (plain_dir / "prep_series.txt").read_text()
+    assert ref["topups"] >= 1 and ref["resumed_from"] == []
+    assert not list(ref_dir.glob("checkpoint*"))
+
+    def after_three_chunks(d):
+        m = re.search(r"^DEM_VIB_START (\d+)", (d / "log.liggghts").read_text(), flags=re.M)
+        return int(m.group(1)) + 3 * 5 * spec.steps_per_period if m else 10**12
+
+    root = tmp_path / "resumed"
+    exc = _interrupt_after_checkpoint(lambda: prepare(spec, root, checkpoint_every=5 / 30),
+                                      lambda: root.glob("prep-*"), after_three_chunks)
+    assert isinstance(exc, KeyboardInterrupt)
+    run_dir = next(root.glob("prep-*"))
+    kept = checkpoint_steps(run_dir)
+    assert len(kept) == 2 and not (run_dir / "result.json").exists()
+    checkpoint_path(run_dir, kept[-1]).write_bytes(b"cut short")
+    with pytest.raises(LiggghtsRunError):
+        prepare(spec, root, checkpoint_every=5 / 30)
+    res = prepare(spec, root, checkpoint_every=5 / 30)
+    assert [a["outcome"] for a in RunDir(run_dir).attempts()] == ["interrupted", "failed", "done"]
+    step = kept[0]
+    assert res["resumed_from"] == [kept[-1], step]
+    assert (run_dir / "resume.in").exists() and (run_dir / f"log.to{step}.liggghts").exists()
+    # the pour and the start of the shaking were not run again
+    assert res["bodies_poured"] == ref["bodies_poured"] and res["vib_start_steps"][0] == ref["vib_start_steps"][0]
+    assert res["topups"] >= 1 and len(res["vib_start_steps"]) == 1 + res["topups"]
+    assert res["height_ok"] and res["lost_bodies"] == 0
+    a, b = read_ave_time(ref_dir / "prep_series.txt"), read_series(run_dir, "prep_series", step)
+    before = a[:, 0] <= step
+    assert np.array_equal(a[before], b[b[:, 0] <= step])
+    assert np.all(np.diff(b[:, 0]) > 0)  # every period once
+    at = read_ave_time(run_dir / "prep_series.resume.txt")
+    assert at[0, 0] == step and np.array_equal(at[0], a[a[:, 0] == step][0])  # the checkpointed state
+    series = pd.read_csv(run_dir / "prep_series.csv")
+    assert series["bodies"].iloc[-1] == res["bodies"] and len(series) == len(b[b[:, 2] > 0])
+    def frame_steps(d):
+        return sorted(int(p.stem[2:]) for p in (d / "prep_frames").glob("p_*.vtu"))
+
+    frames, ref_frames = frame_steps(run_dir), frame_steps(ref_dir)
+    upto = [k for k in ref_frames if k <= step]
+    assert frames[:len(upto)] == upto and len(set(frames)) == len(frames) and frames[-1] > step
+    assert not list(run_dir.glob("checkpoint*")) and not list(run_dir.glob("restart_forced_*"))
+    # the resumed column collapses like any other
+    assert collapse(res["run_dir"], spec, 2.5, dump_periods=2)["bodies"] == res["bodies"]

@@ -89,6 +89,8 @@ def campaign_status(spec: CampaignSpec, root) -> list[dict]:
     for prep, collapses in preparations(expand(spec)):
         prep_dir = prep.prep_dir(root)
         prep_state = RunDir(prep_dir).state()
+        if prep_state["state"] != "done" and (note := checkpoint_note(prep_dir)):  # where a rerun resumes
+            prep_state = {**prep_state, "reason": "; ".join(filter(None, (prep_state["reason"], note)))}
         rows.append({"kind": "prepare", "shape": prep.shape, "lw": prep.lw, "replica": prep.replica, "gamma": None,
                      **prep_state})
         for run in collapses:

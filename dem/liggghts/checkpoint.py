@@ -1,14 +1,18 @@
-"""Checkpoints of a collapse run, and resuming from them.
+"""Checkpoints of collapse and preparation runs, and resuming from them.
 
-A collapse deck writes ``checkpoint.<step>.restart`` every few chunks of its vibration (under a
-temporary name, renamed into place, the previous one removed), so the newest such file is always
-complete.  A run that was interrupted (Ctrl-C, SIGTERM, a SLURM time limit, a lost node) and is
-run again resumes from it, provided the deck it would render now simulates what the first deck
-did (:func:`deck_digest`); otherwise it starts again.  A resumed run's h(t) outputs go to
-``h_phase.resume.txt`` and ``h_mean.resume.txt``; the rows of the earlier attempts are kept in
-``h_phase.txt`` and ``h_mean.txt`` up to the last resume step (recorded in ``timing.json`` as
-``resumed_from``), and :func:`read_series` joins the two.  The functions here touch files only;
-:class:`dem.liggghts.column.Collapse` decides when to call them.
+A collapse deck writes ``checkpoint.<step>.restart`` every few chunks of its vibration, a
+preparation deck during its first (long) shaking (under a temporary name, renamed into place,
+the one before the previous removed), so the newest such file is always complete.  A run that
+was interrupted (Ctrl-C, SIGTERM, a SLURM time limit, a lost node) and is run again resumes from
+it, provided the deck it would render now simulates what the first deck did
+(:func:`deck_digest`); otherwise it starts again.  A resumed run's ave/time outputs go to
+``<series>.resume.txt`` (a collapse's ``h_phase`` and ``h_mean``, a preparation's
+``prep_series``); the rows of the earlier attempts are kept in ``<series>.txt`` up to the last
+resume step (recorded as ``resumed_from``, in ``timing.json`` or ``prep_plan.json``), and
+:func:`read_series` joins the two.  A preparation's log up to its last resume step is kept in
+``log.resumed.liggghts`` (:func:`cut_log_history`), which its reader reads before the resumed
+attempt's.  The functions here touch files only; :class:`dem.liggghts.column.Collapse` and
+:class:`~dem.liggghts.column.Preparation` decide when to call them.
 """
 from __future__ import annotations
 
@@ -18,14 +22,19 @@ from pathlib import Path
 
 from .. import io
 
-#: Simulated seconds between a collapse's checkpoints (rounded up to whole chunks); 0: none.
+#: Simulated seconds between checkpoints (rounded up to whole chunks of a collapse, whole periods
+#: of a preparation's shaking); 0: none.
 CHECKPOINT_SECONDS = 1.0
 
 CHECKPOINT_GLOB = "checkpoint.*.restart"
 _CHECKPOINT = re.compile(r"^checkpoint\.(\d+)\.restart$")
-_FRAME = re.compile(r"^f_(?:boundingBox_)?(\d+)\.vt[ur]$")  # a frame, and the bounding box LIGGGHTS writes beside it
+_FRAME = re.compile(r"^[fp]_(?:boundingBox_)?(\d+)\.vt[ur]$")  # a frame, and the bounding box LIGGGHTS writes beside it
 #: the ave/time outputs of a collapse deck, without their ``.txt``
 SERIES = ("h_phase", "h_mean")
+#: the ave/time output of a preparation deck
+PREP_SERIES = ("prep_series",)
+#: a preparation's log up to its last resume step
+LOG_HISTORY = "log.resumed.liggghts"
 
 
 def deck_digest(text: str) -> str:
@@ -49,16 +58,22 @@ def latest_checkpoint(run_dir) -> int | None:
 
 def checkpoint_note(run_dir) -> str:
     """"checkpoint at 12.3 of 40.3 s" for a collapse that holds one (the simulated seconds of
-    vibration it resumes from, of its record), else ""."""
+    vibration it resumes from, of its record), "checkpoint at 12.3 of 20.3 s of shaking" for a
+    preparation, else ""."""
+    run_dir = Path(run_dir)
     step = latest_checkpoint(run_dir)
     if step is None:
         return ""
     try:
-        tm = io.read_json(Path(run_dir) / "timing.json")
-        t, total = (step - tm["t0_step"]) * tm["dt"], tm["collapse_steps"] * tm["dt"]
+        if (run_dir / "timing.json").exists():
+            tm = io.read_json(run_dir / "timing.json")
+            t, total = (step - tm["t0_step"]) * tm["dt"], tm["collapse_steps"] * tm["dt"]
+            return f"checkpoint at {t:.1f} of {total:.1f} s"
+        plan = io.read_json(run_dir / "prep_plan.json")
+        start = vib_start(log_history(run_dir))
+        return f"checkpoint at {(step - start) * plan['dt']:.1f} of {plan['shake_steps'] * plan['dt']:.1f} s of shaking"
     except (OSError, ValueError, KeyError, TypeError):
         return f"checkpoint at step {step}"
-    return f"checkpoint at {t:.1f} of {total:.1f} s"
 
 
 def checkpoint_path(run_dir, step: int) -> Path:
@@ -72,13 +87,14 @@ def remove_forced_restarts(run_dir) -> None:
         p.unlink(missing_ok=True)
 
 
-def remove_attempt_outputs(run_dir) -> None:
+def remove_attempt_outputs(run_dir, series: tuple[str, ...] = SERIES) -> None:
     """Before a run starts afresh: everything an earlier attempt of it wrote that a later one could
-    take for its own (logs with DEM_STOP, h(t) series, checkpoints, a resume deck)."""
+    take for its own (logs with DEM_STOP or DEM_END, the ave/time ``series``, checkpoints, a resume deck)."""
     run_dir = Path(run_dir)
     remove_checkpoints(run_dir)
     remove_forced_restarts(run_dir)
-    names = ["log.liggghts", "stdout.txt", "resume.in"] + [f"{n}{s}.txt" for n in SERIES for s in ("", ".resume")]
+    names = ["log.liggghts", "stdout.txt", "resume.in", LOG_HISTORY] + [f"{n}{s}.txt" for n in series
+                                                                         for s in ("", ".resume")]
     kept = [*run_dir.glob("log.to*.liggghts"), *run_dir.glob("stdout.to*.txt")]
     for p in [run_dir / n for n in names] + kept:
         p.unlink(missing_ok=True)
@@ -124,14 +140,14 @@ def _rows(path: Path) -> tuple[list[str], list[tuple[int, str]]]:
     return head, rows
 
 
-def fold_resumed_series(run_dir, last: int | None, upto: int) -> None:
+def fold_resumed_series(run_dir, last: int | None, upto: int, series: tuple[str, ...] = SERIES) -> None:
     """Before a resume from step ``upto``: each series' rows up to ``last`` (the previous resume's
     step; None: every row of the main file) and the previous attempt's resumed rows in
     (``last``, ``upto``] become the main file, written atomically.  Rows after ``upto`` (the
     trajectory that the interruption cut short) are dropped; the caller then records ``upto``
     and removes the ``.resume.txt`` files (:func:`drop_resumed_series`)."""
     run_dir = Path(run_dir)
-    for name in SERIES:
+    for name in series:
         head, main = _rows(run_dir / f"{name}.txt")
         _, resumed = _rows(run_dir / f"{name}.resume.txt")
         cut = upto if last is None else min(last, upto)  # upto < last: a resume from the checkpoint before
@@ -139,8 +155,8 @@ def fold_resumed_series(run_dir, last: int | None, upto: int) -> None:
         io.write_text(run_dir / f"{name}.txt", "\n".join(head + kept) + "\n")
 
 
-def drop_resumed_series(run_dir) -> None:
-    for name in SERIES:
+def drop_resumed_series(run_dir, series: tuple[str, ...] = SERIES) -> None:
+    for name in series:
         (Path(run_dir) / f"{name}.resume.txt").unlink(missing_ok=True)
 
 
@@ -160,11 +176,12 @@ def read_series(run_dir, name: str, last: int | None):
     return np.concatenate([main[main[:, 0] <= last], resumed[resumed[:, 0] > last]])
 
 
-def trim_frames(run_dir, upto: int) -> int:
-    """Delete the frames (and their bounding boxes) after step ``upto`` (the resumed run writes them
+def trim_frames(run_dir, upto: int, folder: str = "frames") -> int:
+    """Delete the frames in ``folder`` (a collapse's ``frames/f_*``, a preparation's
+    ``prep_frames/p_*``) and their bounding boxes after step ``upto`` (the resumed run writes them
     again); how many files."""
     n = 0
-    for p in (Path(run_dir) / "frames").glob("f_*.vt?"):
+    for p in (Path(run_dir) / folder).glob("[fp]_*.vt?"):
         m = _FRAME.match(p.name)
         if m and int(m.group(1)) > upto:
             p.unlink()
@@ -185,3 +202,47 @@ def keep_attempt_logs(run_dir, step: int) -> None:
             k += 1
             kept = run_dir / f"{stem}.{k}.{ext}"
         (run_dir / name).replace(kept)
+
+
+def log_history(run_dir) -> str:
+    """The text of a preparation's log over its whole trajectory so far: the log up to its last
+    resume step (:data:`LOG_HISTORY`, none if it never resumed), then the present attempt's."""
+    run_dir = Path(run_dir)
+    parts = [run_dir / LOG_HISTORY, run_dir / "log.liggghts"]
+    return "".join(p.read_text(errors="replace") for p in parts if p.exists())
+
+
+def cut_log_history(run_dir, step: int) -> None:
+    """Before a preparation resumes from its checkpoint at ``step``: :data:`LOG_HISTORY` becomes
+    the trajectory's log up to that checkpoint's ``DEM_CHECKPOINT`` line (the history so far and
+    the interrupted attempt's log, which carries on from the last resume step; what follows the
+    line is the trajectory the interruption cut short), written atomically."""
+    text = log_history(run_dir)
+    m = re.search(rf"^DEM_CHECKPOINT {step}\n", text, flags=re.M)
+    if m is None:
+        raise ValueError(f"{run_dir}: no DEM_CHECKPOINT {step} line in the logs")
+    io.write_text(Path(run_dir) / LOG_HISTORY, text[:m.end()])
+
+
+def vib_start(log: str) -> int:
+    """The step at which a preparation's first shaking started (its first ``DEM_VIB_START``)."""
+    m = re.search(r"^DEM_VIB_START (\d+)", log, flags=re.M)
+    if m is None:
+        raise ValueError("no DEM_VIB_START line in the log")
+    return int(m.group(1))
+
+
+def pour_waves(log: str) -> int:
+    """The pour waves a preparation ran before its first shaking (its ``DEM_WAVE`` lines)."""
+    return len(re.findall(r"^DEM_WAVE$", log.split("DEM_VIB_START")[0], flags=re.M))
+
+
+def keep_newest_two(run_dir, step: int) -> int:
+    """Before a resume from ``step``: remove every checkpoint but it and the one before it (the deck
+    keeps two); the step of the one before (``step`` itself if there is none)."""
+    steps = checkpoint_steps(run_dir)
+    older = max((k for k in steps if k < step), default=step)
+    for k in steps:
+        if k not in (step, older):
+            checkpoint_path(run_dir, k).unlink(missing_ok=True)
+    return older

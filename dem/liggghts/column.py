@@ -25,9 +25,10 @@ from .. import __version__, io
 from ..errors import InputError
 from ..store import RunDir
 from .rundirs import collapse_params, collapse_prefix, prepare_params, prepare_prefix
-from .checkpoint import (CHECKPOINT_SECONDS, checkpoint_path, checkpoint_steps, deck_digest, drop_resumed_series, fold_resumed_series,
-                         keep_attempt_logs, latest_checkpoint, logged_h0, read_series, remove_attempt_outputs,
-                         remove_checkpoints, remove_forced_restarts, trim_frames)
+from .checkpoint import (CHECKPOINT_SECONDS, PREP_SERIES, checkpoint_path, cut_log_history, deck_digest,
+                         drop_resumed_series, fold_resumed_series, keep_attempt_logs, keep_newest_two,
+                         latest_checkpoint, log_history, logged_h0, pour_waves, read_series, remove_attempt_outputs,
+                         remove_checkpoints, remove_forced_restarts, trim_frames, vib_start)
 from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
@@ -39,7 +40,8 @@ from .runner import LiggghtsOutputError, binary_version, check_limits, execute, 
 
 PREP_DECK = "prepare.in"
 COLLAPSE_DECK = "collapse.in"
-RESUME_DECK = "resume.in"  # a collapse resumed from its checkpoint
+RESUME_DECK = "resume.in"  # a run resumed from its checkpoint
+PREP_PLAN = "prep_plan.json"  # what a preparation's deck simulates, and where it resumed
 #: The series and fits of collapse runs live in postprocess.collapse; kept here for callers of
 #: this module, imported when first asked for (scipy's fits are not needed to run LIGGGHTS).
 _FITS = ("SERIES", "collapse_fit", "collapse_series", "load_collapse")
@@ -309,33 +311,94 @@ class Stage:
 
     def finish(self, run: RunDir) -> None:
         """After the record is written: remove what only an unfinished run needs (the restarts
-        that LIGGGHTS itself writes when a signal ends it)."""
+        that LIGGGHTS itself writes when a signal ends it, the checkpoints)."""
         remove_forced_restarts(run.path)
+        remove_checkpoints(run.path)  # the run is whole and recorded: its checkpoints are of no more use
+
+    # resuming (dem.liggghts.checkpoint)
+    record_file = ""  # the JSON record of what the deck simulates (``deck_digest``, ...) and ``resumed_from``
+    end_marker = ""  # the line the deck prints when LIGGGHTS has done its part
+    same_deck_keys: tuple[str, ...] = ("deck_digest",)
+
+    def _resumable(self, run: RunDir, record: dict):
+        """"finished" (LIGGGHTS ended this deck, ``end_marker`` in its log, and the last attempt did
+        not fail), the step of the newest checkpoint of what this deck simulates (``record`` equal
+        to the earlier attempt's in ``same_deck_keys``; also after a failure such as a timeout; one
+        from which a resume failed is removed, and the older one taken), or None (start afresh: no
+        checkpoint, or a run of another deck)."""
+        run_dir = run.path
+        try:
+            before = io.read_json(run_dir / self.record_file)
+        except (OSError, ValueError):
+            return None
+        if not isinstance(before, dict) or any(before.get(k) != record[k] for k in self.same_deck_keys):
+            return None
+        attempts = run.attempts()
+        failed = bool(attempts) and attempts[-1].get("outcome") == "failed"
+        try:  # after a failure (outputs that could not be read, say) the outputs are made again
+            if not failed and re.search(rf"^{self.end_marker} \d+", (run_dir / "log.liggghts").read_text(
+                    errors="replace"), flags=re.M):
+                return "finished"
+        except OSError:
+            pass
+        step = latest_checkpoint(run_dir)
+        resumed = before.get("resumed_from") or []
+        if failed and step is not None and resumed and resumed[-1] == step:  # a checkpoint that fails to resume
+            checkpoint_path(run_dir, step).unlink(missing_ok=True)
+            step = latest_checkpoint(run_dir)
+        return step
 
 
 class Preparation(Stage):
-    """Pour, settle and shake a column in its tube; write its restart (``column.restart``)."""
+    """Pour, settle and shake a column in its tube; write its restart (``column.restart``).
+
+    ``checkpoint_every``: simulated seconds between checkpoints in the first shaking (whole
+    periods; 0: none), from which an interrupted preparation resumes when it is run again: the
+    pour and the first part of the shaking are not simulated again (:mod:`.checkpoint`).  The
+    top-ups after it are short and have none."""
 
     deck = PREP_DECK
     template = "prepare.lmp.j2"
     required = ("column.restart",)
+    record_file = PREP_PLAN
+    end_marker = "DEM_END"
 
-    def __init__(self, spec: ColumnSpec, root, **kw):
+    def __init__(self, spec: ColumnSpec, root, checkpoint_every: float = CHECKPOINT_SECONDS, **kw):
         super().__init__(spec, **kw)
         self.root = Path(root)
+        self.checkpoint_every = checkpoint_every
         self.spheres = None
         self.layout = None
+
+    def check(self) -> None:
+        check_checkpoint_every(self.checkpoint_every)
 
     def location(self):
         return self.root, prepare_prefix(self.spec), prepare_params(self.spec, self.template_dir)
 
+    def _checkpoints(self, steps: int, start, older) -> dict:
+        """The first shaking's plan: ``steps`` of vibration in chunks of ``chunk`` steps (the spec's
+        ``chunk_periods``, as a collapse's), then ``tail`` steps; ``rounds`` of ``per`` chunks each
+        ended by a checkpoint (about every ``checkpoint_every`` s; none when 0), then ``last``
+        chunks without one (at least 1, so that no checkpoint is written at the end).  The chunks
+        do not depend on the checkpoints, so neither does the trajectory.  ``start``/``older``:
+        the steps (or a LIGGGHTS ``${...}`` reference) of the previous two checkpoints (none yet:
+        the start)."""
+        spec = self.spec
+        chunk = int(spec.chunk_periods) * spec.steps_per_period
+        n_chunks, tail = divmod(steps, chunk)
+        per = int(math.ceil(self.checkpoint_every * spec.f / spec.chunk_periods)) if self.checkpoint_every else 0
+        rounds = (n_chunks - 1) // per if per and n_chunks else 0
+        return {"chunk": chunk, "per": per, "rounds": rounds, "last": n_chunks - rounds * per, "tail": tail,
+                "start": start, "older": older}
+
     def write_input(self, run: RunDir) -> None:
+        """The deck and its files for a fresh run; or, when the run holds a checkpoint of what it
+        would simulate now, the deck that resumes from it (``resume.in``); or nothing, when
+        LIGGGHTS already finished it and only the reading was cut short."""
         spec, run_dir = self.spec, run.path
         self.spheres = spheres = clump_spheres(spec)
         self.layout = layout = prepare_layout(spec, clump_volume(spheres) if spec.phi_prep > 0 else None)
-        write_clump_file(run_dir / "clump.txt", spheres)
-        write_stl(run_dir / "plate.stl", plate_triangles(spec.plate_half_width), "plate")
-        write_stl(run_dir / "tube.stl", tube_triangles(spec.tube_diameter / 2, layout["tube_height"]), "tube")
         ctx = _context(spec, run_dir.name, self.mpi_procs)
         wave_steps = int(math.ceil(layout["t_wave"] / spec.dt))
         ramp = spec.ramp_periods / spec.f
@@ -345,11 +408,6 @@ class Preparation(Stage):
         topup_steps = _steps(spec, spec.t_topup + ramp)
         rounds = spec.max_topups if spec.height_tolerance > 0 else 0
         n_seeds = layout["max_waves"] * (1 + rounds) + 1
-        if spec.prep_dump_periods:
-            frames = run_dir / "prep_frames"
-            if frames.exists():
-                shutil.rmtree(frames)
-            frames.mkdir()
         ctx.update({
             "restart": None, "box": layout["box"], "fill": layout["fill"], "clump": {"n": len(spheres)},
             "pour": {"centroid_target": spec.column_height / 2, "per_wave": layout["per_wave"],
@@ -365,18 +423,75 @@ class Preparation(Stage):
             "vib": {"t0_step": "${now}", "amplitude": spec.amplitude(spec.gamma_prep),
                     "omega": 2 * math.pi * spec.f, "ramp": ramp},
             "restart_out": "column.restart", "dump_out": "column.vtu",
+            "checkpoint": self._checkpoints(shake_steps, "${now}", "${now}"), "resume": None,
         })
-        self.render(run, ctx)
+        # what the deck simulates, whatever its checkpoints (the deck without them)
+        cp = ctx["checkpoint"]
+        plain = {**ctx, "checkpoint": {**cp, "rounds": 0, "last": cp["last"] + cp["rounds"] * cp["per"]}}
+        record = {"deck_digest": deck_digest(render(self.template, plain, self.template_dir, run=str(run_dir))),
+                  "dt": spec.dt, "steps_per_period": spec.steps_per_period, "shake_steps": shake_steps}
         # the steps: the pour's waves are an estimate until the shaking starts (DEM_VIB_START), a
         # top-up (DEM_TOPUP) adds a wave and its shaking
         spp = spec.steps_per_period
         waves = math.ceil((layout["pour_count"] or layout["n_target"]) / layout["per_wave"])
         after_pour = settle_steps + spp // 2 + shake_steps + rest_steps
-        self.plan = StepPlan(start=0, end=waves * wave_steps + after_pour, dt=spec.dt, markers={
+        markers = {
             "DEM_VIB_START": lambda v, k, step: v + (shake_steps if k == 1 else topup_steps) + rest_steps,
             "DEM_TOPUP": lambda v, k, step: step + wave_steps + settle_steps + spp // 2 + topup_steps + rest_steps,
             "DEM_END": lambda v, k, step: v,
-        })
+        }
+        self.deck_file, self.skip_execute = PREP_DECK, False
+        step = self._resumable(run, record)
+        if step == "finished":
+            self.skip_execute, self.plan = True, None
+        elif step is not None:
+            start = self._write_resume(run, ctx, record, step)
+            # every DEM_VIB_START of the resumed deck is a top-up's
+            self.plan = StepPlan(start=step, end=start + shake_steps + rest_steps, dt=spec.dt, markers={
+                **markers, "DEM_VIB_START": lambda v, k, s: v + topup_steps + rest_steps})
+        else:
+            remove_attempt_outputs(run_dir, PREP_SERIES)  # of an earlier attempt: none may be taken for this one's
+            write_clump_file(run_dir / "clump.txt", spheres)
+            write_stl(run_dir / "plate.stl", plate_triangles(spec.plate_half_width), "plate")
+            write_stl(run_dir / "tube.stl", tube_triangles(spec.tube_diameter / 2, layout["tube_height"]), "tube")
+            if spec.prep_dump_periods:
+                frames = run_dir / "prep_frames"
+                if frames.exists():
+                    shutil.rmtree(frames)
+                frames.mkdir()
+            io.write_json(run_dir / PREP_PLAN, record)
+            self.render(run, ctx)
+            self.plan = StepPlan(start=0, end=waves * wave_steps + after_pour, dt=spec.dt, markers=markers)
+
+    def _write_resume(self, run: RunDir, ctx: dict, record: dict, step: int) -> int:
+        """Resume from the checkpoint at ``step`` (in the first shaking): the log up to it kept
+        (:data:`~.checkpoint.LOG_HISTORY`), the interrupted attempts' logs set aside, the series'
+        rows up to it kept, the frames after it removed, ``resume.in`` rendered; the step at which
+        the first shaking started."""
+        run_dir = run.path
+        before = io.read_json(run_dir / PREP_PLAN)
+        cut_log_history(run_dir, step)
+        keep_attempt_logs(run_dir, step)  # the interrupted attempt's log is in the history up to the step
+        history = log_history(run_dir)
+        start, waves = vib_start(history), pour_waves(history)
+        left = record["shake_steps"] - (step - start)
+        if left < 1 or (step - start) % (int(self.spec.chunk_periods) * self.spec.steps_per_period):
+            raise LiggghtsOutputError(f"{run_dir}: checkpoint at step {step} is not a chunk boundary of the first "
+                                      f"shaking (from step {start}, {record['shake_steps']} steps); remove "
+                                      f"{checkpoint_path(run_dir, step).name} to start again")
+        resumed = list(before.get("resumed_from", []))
+        fold_resumed_series(run_dir, resumed[-1] if resumed else None, step, PREP_SERIES)
+        io.write_json(run_dir / PREP_PLAN, {**before, "resumed_from": resumed + [step]})
+        drop_resumed_series(run_dir, PREP_SERIES)
+        trim_frames(run_dir, step, "prep_frames")
+        remove_forced_restarts(run_dir)
+        older = keep_newest_two(run_dir, step)
+        ctx = {**ctx, "restart": checkpoint_path(run_dir, step).name,
+               "resume": {"step": step, "vib_start": start, "waves": waves, "left": left},
+               "checkpoint": {**self._checkpoints(left, step, older)}}
+        self.deck_file = RESUME_DECK
+        io.write_text(run_dir / RESUME_DECK, render(self.template, ctx, self.template_dir, run=str(run_dir)))
+        return start
 
     def read_results(self, run: RunDir) -> dict:
         return read_prepared(run.path, self.spec, self.spheres, self.layout)
@@ -386,11 +501,14 @@ class Preparation(Stage):
 
 
 def prepare(spec: ColumnSpec, root, binary: str | None = None, template_dir: str | None = None,
-            timeout: float | None = None, mpi_procs: int = 1, progress=False, on_wait=None) -> dict:
-    """Prepare (or reuse) the column for ``spec``; returns its result record.  ``mpi_procs`` > 1
-    runs LIGGGHTS under ``mpirun -np mpi_procs`` with the domain split in x and y; ``progress``:
-    a bar of the run's steps (see :class:`Stage`); ``on_wait``: see :meth:`Stage.run`."""
-    return Preparation(spec, root, binary=binary, template_dir=template_dir, timeout=timeout,
+            timeout: float | None = None, mpi_procs: int = 1, progress=False, on_wait=None,
+            checkpoint_every: float = CHECKPOINT_SECONDS) -> dict:
+    """Prepare (or reuse, or resume) the column for ``spec``; returns its result record.
+    ``mpi_procs`` > 1 runs LIGGGHTS under ``mpirun -np mpi_procs`` with the domain split in x and
+    y; ``progress``: a bar of the run's steps (see :class:`Stage`); ``on_wait``: see
+    :meth:`Stage.run`; ``checkpoint_every``: simulated seconds between checkpoints of the first
+    shaking (0: none), from which an interrupted preparation resumes when it is run again."""
+    return Preparation(spec, root, checkpoint_every, binary=binary, template_dir=template_dir, timeout=timeout,
                        mpi_procs=mpi_procs, progress=progress).run(on_wait=on_wait)
 
 
@@ -400,12 +518,18 @@ def prepared(prep_dir) -> dict | None:
 
 
 def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: dict) -> dict:
+    """The record of the preparation in ``run_dir`` (its final frame and restart, its log over the
+    whole trajectory, resumed or not), checked."""
     from postprocess.vtk import read_frame
 
     frame = read_frame(run_dir / "column.vtu")
     if not (run_dir / "column.restart").exists():
         raise LiggghtsOutputError(f"{run_dir}: no restart file written")
-    log = (run_dir / "log.liggghts").read_text(errors="replace")
+    log = log_history(run_dir)
+    try:
+        resumed = io.read_json(run_dir / PREP_PLAN).get("resumed_from") or []
+    except (OSError, ValueError):  # preparations made before their plan was recorded
+        resumed = []
     inserted = sum(int(m) for m in re.findall(r"inserted (\d+) particle templates", log))
     # the pour: the bodies in before the first shaking (a pour to a count can end short of it when
     # a body caught high in the tube sits in the fill region, which insert/pack counts as filled)
@@ -431,7 +555,7 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
     ent = column_entanglement(spec.shape, pos, quat)
     topups = len(re.findall(r"^DEM_TOPUP \d+", log, flags=re.M))
     vib_starts = [int(v) for v in re.findall(r"^DEM_VIB_START (\d+)", log, flags=re.M)]
-    write_prep_series(run_dir, spec, v_clump, vib_starts[0] if vib_starts else 0)
+    write_prep_series(run_dir, spec, v_clump, vib_starts[0] if vib_starts else 0, resumed[-1] if resumed else None)
     return {
         "lw": spec.lw, "seed": spec.seed, "preset": spec.preset,
         "bodies": bodies, "bodies_inserted": inserted, "bodies_poured": poured, "pour_count": layout["pour_count"],
@@ -446,22 +570,21 @@ def read_prepared(run_dir: Path, spec: ColumnSpec, spheres: np.ndarray, layout: 
         "t_shaken": spec.t_prep + topups * spec.t_topup,
         "phi_f": bodies * v_clump / (math.pi * R_t**2 * height),
         "v_clump": v_clump, "v_p": spec.shape.volume,
-        "dt": spec.dt, "steps_per_period": spec.steps_per_period,
+        "dt": spec.dt, "steps_per_period": spec.steps_per_period, "resumed_from": resumed,
     }
 
 
-def write_prep_series(run_dir: Path, spec: ColumnSpec, v_clump: float, vib_start: int) -> None:
+def write_prep_series(run_dir: Path, spec: ColumnSpec, v_clump: float, vib_start: int,
+                      resumed: int | None = None) -> None:
     """``prep_series.csv``: once per period of the preparation, t (s from the start of the
     first shaking; negative during the pour), the bodies' mean centroid height h_c (m), their
     number, the column height 2 h_c (m) and phi = N v_clump / (pi R^2 2 h_c) (the analogue
-    of the paper's Fig. 2a)."""
-    from postprocess.vtk import read_ave_time
+    of the paper's Fig. 2a).  ``resumed``: the last resume step (None: never resumed)."""
     import pandas as pd
 
-    path = run_dir / "prep_series.txt"
-    if not path.exists():  # preparations rendered before the series existed
+    if not (run_dir / "prep_series.txt").exists():  # preparations rendered before the series existed
         return
-    a = read_ave_time(path)
+    a = read_series(run_dir, "prep_series", resumed)
     a = a[a[:, 2] > 0]
     R_t = spec.tube_diameter / 2
     height = 2.0 * a[:, 1]
@@ -488,6 +611,9 @@ class Collapse(Stage):
     deck = COLLAPSE_DECK
     template = "collapse.lmp.j2"
     required = ("h.csv", "timing.json")
+    record_file = "timing.json"
+    end_marker = "DEM_STOP"
+    same_deck_keys = ("deck_digest", "collapse_steps")
 
     def __init__(self, prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None,
                  dump_periods: int = 10, tube_removal: str = "instant", contacts: dict | None = None,
@@ -605,33 +731,6 @@ class Collapse(Stage):
             per, rounds = 0, 0
         return {"chunks": per, "rounds": rounds, "last": n_chunks - rounds * per, "start": start, "older": start}
 
-    def _resumable(self, run: RunDir, timing: dict):
-        """"finished" (LIGGGHTS ended this deck, DEM_STOP in its log, and the last attempt did not
-        fail), the step of the newest checkpoint of what this deck simulates (also after a failure
-        such as a timeout; one from which a resume failed is removed, and the older one taken), or
-        None (start afresh: no checkpoint, or a run of another deck)."""
-        run_dir = run.path
-        try:
-            before = io.read_json(run_dir / "timing.json")
-        except (OSError, ValueError):
-            return None
-        if not isinstance(before, dict) or any(before.get(k) != timing[k] for k in ("deck_digest", "collapse_steps")):
-            return None
-        attempts = run.attempts()
-        failed = bool(attempts) and attempts[-1].get("outcome") == "failed"
-        try:  # after a failure (outputs that could not be read, say) the outputs are made again
-            if not failed and re.search(r"^DEM_STOP \d+", (run_dir / "log.liggghts").read_text(errors="replace"),
-                                        flags=re.M):
-                return "finished"
-        except OSError:
-            pass
-        step = latest_checkpoint(run_dir)
-        resumed = before.get("resumed_from") or []
-        if failed and step is not None and resumed and resumed[-1] == step:  # a checkpoint that fails to resume
-            checkpoint_path(run_dir, step).unlink(missing_ok=True)
-            step = latest_checkpoint(run_dir)
-        return step
-
     def _write_fresh(self, run: RunDir, deck: str, timing: dict) -> None:
         spec, prep, run_dir, prep_dir = self.spec, self.prep, run.path, self.prep_dir
         remove_attempt_outputs(run_dir)  # of an earlier attempt (another deck's, say): none may be taken for this one's
@@ -674,12 +773,7 @@ class Collapse(Stage):
         drop_resumed_series(run_dir)
         trim_frames(run_dir, step)
         remove_forced_restarts(run_dir)
-        # the deck keeps two checkpoints: this one, and the one before it (any older is stale)
-        steps = checkpoint_steps(run_dir)
-        older = max((k for k in steps if k < step), default=step)
-        for k in steps:
-            if k not in (step, older):
-                checkpoint_path(run_dir, k).unlink(missing_ok=True)
+        older = keep_newest_two(run_dir, step)  # the deck keeps two checkpoints: this one, and the one before it
         ctx = {**ctx, "restart": checkpoint_path(run_dir, step).name, "resume": {"step": step, "h0": repr(float(h0))},
                "checkpoint": {**self._checkpoints(int(left), step), "older": older}}
         self.deck_file = RESUME_DECK
@@ -688,10 +782,6 @@ class Collapse(Stage):
 
     def read_results(self, run: RunDir) -> dict:
         return read_collapse(run.path, self.prep)
-
-    def finish(self, run: RunDir) -> None:
-        super().finish(run)
-        remove_checkpoints(run.path)  # the run is whole and recorded: its checkpoints are of no more use
 
 
 def check_checkpoint_every(value) -> float:

@@ -74,7 +74,7 @@ class ColumnSpec:
     t_rest: float = 0.1  # s at rest after shaking
     ramp_periods: int = 10
     stop_fraction: float = 0.25  # a collapse run stops once h/h0 falls below this
-    chunk_periods: int = 5  # how often (in periods) the stop rule is checked
+    chunk_periods: int = 5  # how often (in periods) a collapse checks its stop rule; the runs a first shaking is split into
     plate_half_width: float = 0.1  # m
     material: Material = field(default_factory=Material)
     #: the particle's family (dem.geometry.shape_spec): {} for the u; e.g. {"shape": "z"},
@@ -332,7 +332,8 @@ PARAMS: tuple[Param, ...] = (
     Param("t_rest", float, "s", "[0, 1e5]", "rest after the shaking, before the restart is written"),
     Param("ramp_periods", int, "periods", "[1, 1000]", "linear amplitude ramp at the start of every vibration"),
     Param("stop_fraction", float, "", "[0, 1)", "a collapse stops once h/h0 falls below this (0: never early)"),
-    Param("chunk_periods", int, "periods", "[1, 1000]", "how often the stop rule is checked"),
+    Param("chunk_periods", int, "periods", "[1, 1000]", "how often a collapse checks its stop rule; the runs that "
+          "a preparation's first shaking is split into"),
     Param("plate_half_width", float, "m", "(0, 10]", "half width of the vibrating plate (>= tube_diameter)"),
     Param("dt_fraction", float, "", "(0, 0.3]", "time step: at most this fraction of a sphere's Rayleigh time"),
     Param("phi_prep", float, "", "[0, 0.6]", "> 0: pour the bodies that fill column_height at this packing fraction"),
