@@ -158,7 +158,7 @@ def test_a_resume_from_the_checkpoint_before_keeps_the_rows_up_to_it(tmp_path):
 def _prep_log(steps, vib=1000, waves=3, tail=""):
     """A preparation log: ``waves`` pour waves, the first shaking from ``vib``, a thermo row and a
     DEM_CHECKPOINT line at each of ``steps``, then ``tail``."""
-    head = "".join(f"DEM_WAVE\nINFO: Particle insertion ins: inserted 4 particle templates at step {k}\n"
+    head = "".join(f"DEM_WAVE 0.02{k}\nINFO: Particle insertion ins: inserted 4 particle templates at step {k}\n"
                    for k in range(waves))
     body = "".join(f"{s} 0.1 13\nDEM_CHECKPOINT {s}\n" for s in steps)
     return head + f"DEM_VIB_START {vib}\n" + body + tail

@@ -28,7 +28,7 @@ def golden_context(kind):
     if kind == "prepare":
         ctx.update({
             "restart": None, "box": {"xlo": -0.1, "xhi": 0.1, "ylo": -0.1, "yhi": 0.1, "zlo": -0.01, "zhi": 0.08},
-            "fill": {"radius": 0.0126, "zlo": 0.027, "zhi": 0.068, "vz": -0.5},
+            "fill": {"radius": 0.0126, "zlo": 0.027, "zhi": 0.068, "vz": -0.5, "gap": 0.00084, "zlo_max": 0.0551},
             "pour": {"centroid_target": 0.00875, "per_wave": 66, "max_waves": 16, "wave_steps": 19890,
                      "seeds": [100043, 100049], "count": 0, "phi_prep": 0.0, "height_target": 0.0175},
             "topup": {"rounds": 0, "tolerance": 0.0, "t_shake": 2.0, "centroid_min": 0.00875, "shake_steps": 10000},
@@ -356,3 +356,27 @@ def test_a_resume_deck_has_the_meshes_and_walls_the_run_had_at_its_checkpoints(t
     assert "h_phase.resume.txt" in resume and "h_phase.resume.txt" not in fresh
     for word in ("change_box", "fix lift", "compute contacts", "run 0"):
         assert word not in resume
+
+
+@pytest.mark.parametrize("other", [{"chunk_periods": 10}, {"stop_fraction": 0.1}, {"ramp_periods": 4},
+                                   {"material": {"youngs": 1e8}}])
+def test_a_collapse_refuses_a_column_spec_other_than_its_preparations(tmp_path, monkeypatch, other):
+    """The run name of a collapse carries its preparation's name, Gamma, the record and its own
+    settings; a spec that differs from the preparation's in anything else would simulate another
+    collapse under that name.  The record length and the collapse's own settings may differ."""
+    from dem import io
+    from dem.errors import InputError
+    from dem.liggghts.column import Collapse, Preparation
+
+    monkeypatch.delenv("DEM_TEMPLATES", raising=False)
+    spec = column_spec(0.4)
+    prep, _ = stage_input(Preparation(spec, tmp_path))
+    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
+                                              "column_height": 0.0175, "run_dir": str(prep.path)})
+    (prep.path / "column.restart").write_text("")
+    before = sorted(p.name for p in prep.path.iterdir())
+    key = next(iter(other["material"])) if "material" in other else next(iter(other))
+    with pytest.raises(InputError, match=rf"must be its preparation's, but differs in {key} "):
+        Collapse(prep.path, column_spec(0.4, **other), 2.0).run_dir()
+    assert sorted(p.name for p in prep.path.iterdir()) == before  # nothing written
+    Collapse(prep.path, column_spec(0.4, t_collapse=7.0), 2.0, collapse_set={"friction": 0.7}).run_dir()

@@ -546,3 +546,16 @@ def test_an_interrupted_preparation_resumes_from_its_checkpoint(tmp_path):
     assert not list(run_dir.glob("checkpoint*")) and not list(run_dir.glob("restart_forced_*"))
     # the resumed column collapses like any other
     assert collapse(res["run_dir"], spec, 2.5, dump_periods=2)["bodies"] == res["bodies"]
+
+
+def test_the_pour_reaches_its_count_when_the_pile_grows_into_the_insertion_region(tmp_path):
+    """insert/pack counts the bodies already in its region towards particles_in_region; a pour whose
+    loose pile outgrows the expected height (a loose-packing guess far too high here) reached the
+    region's bottom and stopped short of its count (63 of 74 bodies before the fix).  The region now
+    starts above the pile, so the pour reaches its count."""
+    spec = tiny_spec(phi_prep=0.4, phi_guess=0.6)
+    prep = prepare(spec, tmp_path)
+    log = (Path(prep["run_dir"]) / "log.liggghts").read_text()
+    bottoms = [float(v) for v in re.findall(r"^DEM_WAVE (\S+)", log.split("DEM_VIB_START")[0], flags=re.M)]
+    assert len(bottoms) >= 3 and max(bottoms) > bottoms[0] + spec.D  # the region rose above the pile
+    assert prep["bodies_poured"] == prep["pour_count"] == prep["bodies_inserted"]

@@ -234,7 +234,7 @@ def vib_start(log: str) -> int:
 
 def pour_waves(log: str) -> int:
     """The pour waves a preparation ran before its first shaking (its ``DEM_WAVE`` lines)."""
-    return len(re.findall(r"^DEM_WAVE$", log.split("DEM_VIB_START")[0], flags=re.M))
+    return len(re.findall(r"^DEM_WAVE\b", log.split("DEM_VIB_START")[0], flags=re.M))
 
 
 def keep_newest_two(run_dir, step: int) -> int:

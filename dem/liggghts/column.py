@@ -34,7 +34,7 @@ from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
 from .poses import column_entanglement, fit_poses
 from .progress import RunProgress, StepPlan
-from .protocol import (G, LIFT_SPEED, ColumnSpec, check_gamma, check_plate, check_tube_removal,
+from .protocol import (G, LIFT_SPEED, ColumnSpec, check_gamma, check_plate, check_same_column, check_tube_removal,
                        collapse_overrides, spec_of_record, with_collapse_overrides)
 from .runner import LiggghtsOutputError, binary_version, check_limits, execute, resolve_binary
 
@@ -61,7 +61,9 @@ def prepare_layout(spec: ColumnSpec, v_clump: float | None = None) -> dict:
 
     With ``spec.phi_prep > 0`` the pour stops at ``pour_count`` bodies (the number that
     fills ``column_height`` at ``phi_prep``; ``v_clump``, m^3, is a body's volume), and the
-    insertion region starts above the loose pile that number makes.
+    insertion region starts above the loose pile that number is expected to make; the deck
+    raises it above the pile if the pile is higher (LIGGGHTS's insert/pack counts the bodies
+    already in its region).
     """
     shape = spec.shape
     D = spec.D
@@ -88,7 +90,8 @@ def prepare_layout(spec: ColumnSpec, v_clump: float | None = None) -> dict:
         "n_target": n_target, "pour_count": pour_count, "per_wave": per_wave,
         "max_waves": 4 * int(math.ceil(n_target / per_wave)) + 4,
         "t_wave": t_fall,
-        "fill": {"radius": r_fill, "zlo": z_lo, "zhi": z_hi, "vz": vz},
+        # each wave's region starts at zlo, or a wire diameter (gap) above the pile, at most zlo_max
+        "fill": {"radius": r_fill, "zlo": z_lo, "zhi": z_hi, "vz": vz, "gap": D, "zlo_max": z_hi - extent},
         "tube_height": z_hi + D,
         "box": {"xlo": xy["lo"], "xhi": xy["hi"], "ylo": xy["lo"], "yhi": xy["hi"], "zlo": -0.01, "zhi": z_hi + 0.01},
     }
@@ -649,6 +652,7 @@ class Collapse(Stage):
                              f"{', '.join(Preparation.required)})")
         self.prep_spec = spec_of_record(RunDir(self.prep_dir).params()["spec"])
         check_plate(self.prep_spec, self.spec)  # against the preparation as recorded
+        check_same_column(self.prep_spec, self.spec, self.collapse_set)
         params = collapse_params(self.prep_dir.name, self.gamma, self.t_collapse, self.dump_periods,
                                  self.tube_removal, self.contacts, template_dir=self.template_dir,
                                  collapse_set=self.collapse_set)

@@ -464,6 +464,22 @@ def check_tube_removal(value) -> str:
     return value
 
 
+def check_same_column(prep: ColumnSpec, collapse: ColumnSpec, collapse_set: dict) -> None:
+    """A collapse simulates its preparation's spec with its own settings (``collapse_set``) and
+    record length only: a spec that differs in anything else (``chunk_periods``, ``stop_fraction``,
+    the ramp, ...) would be run under the name of another collapse, so it is an InputError."""
+    def flat(spec):
+        d = spec.normalised()
+        return {**{k: v for k, v in d.items() if k != "material"}, **d["material"]}
+
+    want, got = flat(with_collapse_overrides(prep, collapse_set)), flat(collapse)
+    diff = sorted(k for k in set(want) | set(got) if k != "t_collapse" and want.get(k) != got.get(k))
+    if diff:
+        shown = ", ".join(f"{k} ({got.get(k)!r}, the preparation's {want.get(k)!r})" for k in diff)
+        raise InputError(f"the collapse's column spec must be its preparation's, but differs in {shown}; give a "
+                         f"collapse's own settings as collapse_set ({', '.join(COLLAPSE_SETTABLE)})")
+
+
 def check_plate(prep: ColumnSpec, collapse: ColumnSpec) -> None:
     """A collapse's plate may be wider than its preparation's, never narrower (the domain only grows)."""
     if collapse.plate_half_width < prep.plate_half_width:
