@@ -12,6 +12,13 @@
    after every period and with none, in the same run, LIGGGHTS's process timed alone; its time
    outside its loops (set-ups, and the restarts written) per checkpoint, and that as a share of a
    simulated second of collapse (the default is one checkpoint per simulated second).
+5. What a preparation's chunked, checkpointed shaking costs: the same preparation (the same pour) with
+   its first shaking (40 periods) in chunks of one period and a checkpoint after every chunk, and in
+   one run (chunks of 1,000 periods), LIGGGHTS's process timed alone; its time outside its loops per
+   chunk (its set-up and its checkpoint), and that as a share of a simulated second at the defaults
+   (6 chunks and one checkpoint per simulated second).
+
+    python benchmarks/bench_dem.py 5      # only the items given
 """
 from __future__ import annotations
 
@@ -30,7 +37,61 @@ def loop_rate(log: Path) -> tuple[float, int, int]:
     return atoms * steps / t, atoms, steps
 
 
+def liggghts_outside_loops(stage, run) -> tuple[float, str]:
+    """(wall s of the LIGGGHTS process minus the time in its run loops, its log) of a stage whose
+    input is written: everything LIGGGHTS does between runs (set-ups, restarts written)."""
+    t = time.perf_counter()
+    stage.execute(run)
+    wall = time.perf_counter() - t
+    log = (run.path / "log.liggghts").read_text()
+    return wall - sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", log)), log
+
+
+def bench_prep_checkpoints(root: Path) -> None:
+    """Item 5."""
+    import dataclasses
+
+    from dem.liggghts import column
+    from dem.liggghts.protocol import column_spec
+    from dem.liggghts.runner import resolve_binary
+
+    spec = column_spec(0.4, seed=5, preset="quick", t_prep=1.0)  # 40 periods of shaking, with the ramp
+    out = {}
+    for periods, every in ((1000, 0.0), (1, 1 / 30)):
+        stage = column.Preparation(dataclasses.replace(spec, chunk_periods=periods), root / f"chunks{periods}",
+                                   checkpoint_every=every)
+        run = stage.run_dir()
+        stage.exe = resolve_binary()
+        stage.write_input(run)
+        outside, log = liggghts_outside_loops(stage, run)
+        runs = len(re.findall(r"Loop time of", log))
+        out[periods] = (outside, runs, len(re.findall(r"^DEM_CHECKPOINT", log, flags=re.M)),
+                        max((p.stat().st_size for p in run.path.glob("checkpoint.*.restart")), default=0),
+                        sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", log)),
+                        int(re.findall(r"^DEM_END (\d+)", log, flags=re.M)[-1]) * spec.dt)
+    (o0, r0, _, _, loops0, sim), (o1, r1, n, size, _, _) = out[1000], out[1]
+    per = (o1 - o0) / (r1 - r0)  # a chunk's set-up, its share of the checkpoints included
+    shaking = loops0 / sim  # LIGGGHTS s per simulated s, over the pour and the shaking
+    print(f"preparation checkpoints: {r1 - r0} more runs and {n} restarts ({size / 1e6:.2f} MB); LIGGGHTS outside "
+          f"its loops {o1:.2f} s against {o0:.2f} s in one run: {per * 1e3:.1f} ms per chunk with its checkpoint; "
+          f"at the defaults (6 chunks and 1 checkpoint per simulated s) at most {6 * per / shaking:.3%} of a "
+          f"simulated s of shaking (~{shaking:.0f} s of LIGGGHTS each)")
+
+
 def main() -> None:
+    import sys
+
+    items = {int(a) for a in sys.argv[1:]} or {1, 2, 3, 4, 5}
+    root = Path(tempfile.mkdtemp(prefix="bench-dem-"))
+    if items & {1, 2, 3, 4}:
+        bench_collapse_items(root, items)
+    if 5 in items:
+        bench_prep_checkpoints(root)
+    print(f"(runs kept in {root})")
+
+
+def bench_collapse_items(root: Path, items: set) -> None:
+    """Items 1-4 (they share one quick preparation and collapse)."""
     from dem import io
     from dem.liggghts import column
     from dem.liggghts.deck import render
@@ -38,7 +99,6 @@ def main() -> None:
     from dem.liggghts.runner import execute
     from postprocess.vtk import read_frame
 
-    root = Path(tempfile.mkdtemp(prefix="bench-dem-"))
     spec = column_spec(0.4, seed=5, preset="quick", t_prep=0.1, t_collapse=0.3)
     t0 = time.perf_counter()
     prep = column.prepare(spec, root)
@@ -115,7 +175,6 @@ def main() -> None:
           f"{w0 - l0:.2f} s without: {per * 1e3:.1f} ms per checkpoint; at the default one per simulated s, "
           f"{per / (w0 / sim):.3%} of a simulated s of this collapse ({w0 / sim:.0f} s of LIGGGHTS each; "
           f"wall {w1:.1f} s against {w0:.1f} s)")
-    print(f"(runs kept in {root})")
 
 
 if __name__ == "__main__":
