@@ -3,6 +3,7 @@ total refined by the decks' markers, and the runner feeding it from a stand-in b
 and errors unchanged).  No LIGGGHTS physics here."""
 import io as _io
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -88,7 +89,8 @@ def test_the_preparation_and_collapse_plans_come_from_their_decks(tmp_path, monk
     stage.write_input(run)
     plan, spp = stage.plan, spec.steps_per_period
     deck = (run.path / "prepare.in").read_text()
-    shake = int(deck.split("# shake the base inside the tube")[1].split("\nrun ")[1].split()[0])
+    # the first shaking runs in chunks; its length is in the comment above them
+    shake = int(re.search(r"^# (\d+) steps in chunks of", deck, flags=re.M).group(1))
     rest = int(deck.split("# let the column come to rest on the (now still) plate\nrun ")[1].split()[0])
     assert plan.start == 0 and plan.end > shake + rest and plan.dt == spec.dt
     assert plan.markers["DEM_VIB_START"](5 * spp, 1, 5 * spp) == 5 * spp + shake + rest

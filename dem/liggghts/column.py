@@ -445,6 +445,8 @@ class Preparation(Stage):
         }
         self.deck_file, self.skip_execute = PREP_DECK, False
         step = self._resumable(run, record)
+        if step == "finished" and not all((run_dir / n).exists() for n in ("column.restart", "column.vtu")):
+            step = None  # LIGGGHTS finished, but its column is gone (a record set aside for it): run it again
         if step == "finished":
             self.skip_execute, self.plan = True, None
         elif step is not None:
