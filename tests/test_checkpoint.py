@@ -169,22 +169,35 @@ def test_the_log_history_is_cut_at_each_resume_step_through_a_chain_of_attempts(
 
     # attempt 1: checkpoints at 2000 and 3000, then a top-up begun (cut short); it resumes from 3000
     (tmp_path / "log.liggghts").write_text(_prep_log([2000, 3000], tail="4000 0.1 13\nDEM_TOPUP 1\nDEM_WAVE\n"))
-    cut_log_history(tmp_path, 3000)
-    keep_attempt_logs(tmp_path, 3000)
+    kept = keep_attempt_logs(tmp_path, 3000)
+    assert kept == tmp_path / "log.to3000.liggghts"
+    cut_log_history(tmp_path, 3000, kept)
     hist = (tmp_path / LOG_HISTORY).read_text()
     assert hist.endswith("DEM_CHECKPOINT 3000\n") and "DEM_TOPUP" not in hist
     assert pour_waves(hist) == 3 and vib_start(hist) == 1000  # a top-up's waves do not count
     # attempt 2 (from 3000) writes a checkpoint at 4000 and fails; attempt 3 falls back to 3000 again
     (tmp_path / "log.liggghts").write_text("3000 0.1 13\n4000 0.1 13\nDEM_CHECKPOINT 4000\n5000 0.1 13\n")
-    cut_log_history(tmp_path, 4000)
-    cut_log_history(tmp_path, 4000)  # again, as after an interruption before the log was set aside
-    keep_attempt_logs(tmp_path, 4000)
+    kept = keep_attempt_logs(tmp_path, 4000)
+    cut_log_history(tmp_path, 4000, kept)
+    cut_log_history(tmp_path, 4000, kept)  # again, as after an interruption before the plan recorded the step
     assert log_history(tmp_path).count("DEM_CHECKPOINT") == 3 and log_history(tmp_path).endswith("CHECKPOINT 4000\n")
     (tmp_path / "log.liggghts").write_text("ERROR: cannot open restart\n")  # the failed resume from 4000
-    cut_log_history(tmp_path, 3000)
+    cut_log_history(tmp_path, 3000, keep_attempt_logs(tmp_path, 3000))
     assert (tmp_path / LOG_HISTORY).read_text() == hist
     with pytest.raises(ValueError, match="no DEM_CHECKPOINT 7000"):
-        cut_log_history(tmp_path, 7000)
+        cut_log_history(tmp_path, 7000, None)
+
+
+def test_a_checkpoint_without_its_log_line_and_an_attempt_that_got_going(tmp_path):
+    from dem.liggghts.checkpoint import logged_checkpoint, ran_past
+
+    log = tmp_path / "log.to2000.liggghts"
+    log.write_text(_prep_log([2000]) + "3000 0.1 13\n")  # killed after checkpoint 3000, before its line
+    assert logged_checkpoint(tmp_path, 2000, log) and not logged_checkpoint(tmp_path, 3000, log)
+    assert ran_past(log, 2000) and not ran_past(log, 3000)
+    failed = tmp_path / "log.liggghts"
+    failed.write_text("LIGGGHTS (Version 3.8.0)\nread_restart checkpoint.3000.restart\nERROR: Invalid restart\n")
+    assert not ran_past(failed, 0) and not ran_past(tmp_path / "missing", 0)
 
 
 def test_a_resume_keeps_the_checkpoint_and_the_one_before_it(tmp_path):
@@ -194,7 +207,8 @@ def test_a_resume_keeps_the_checkpoint_and_the_one_before_it(tmp_path):
         (tmp_path / f"checkpoint.{k}.restart").write_bytes(b"r")
     assert keep_newest_two(tmp_path, 3000) == 2000
     assert checkpoint_steps(tmp_path) == [2000, 3000]  # 4000 (a failed resume's) and 1000 (stale) go
-    assert keep_newest_two(tmp_path, 2000) == 2000 and checkpoint_steps(tmp_path) == [2000]
+    # none older: a step that names no file, so the deck's first new checkpoint keeps this one
+    assert keep_newest_two(tmp_path, 2000) == -1 and checkpoint_steps(tmp_path) == [2000]
 
 
 @pytest.mark.parametrize("t_prep", [0.1, 1.0, 20.0, 20.5])

@@ -189,11 +189,12 @@ def trim_frames(run_dir, upto: int, folder: str = "frames") -> int:
     return n
 
 
-def keep_attempt_logs(run_dir, step: int) -> None:
+def keep_attempt_logs(run_dir, step: int) -> Path | None:
     """Keep an interrupted attempt's log and screen output as ``log.to<step>.liggghts`` and
     ``stdout.to<step>.txt`` (``log.to<step>.2.liggghts``, ... when attempts resumed from one step
-    before), so that the resumed attempt starts its own."""
+    before), so that the resumed attempt starts its own; the kept log (None: there was none)."""
     run_dir = Path(run_dir)
+    kept_log = None
     for name, stem, ext in (("log.liggghts", f"log.to{step}", "liggghts"), ("stdout.txt", f"stdout.to{step}", "txt")):
         if not (run_dir / name).exists():
             continue
@@ -202,6 +203,15 @@ def keep_attempt_logs(run_dir, step: int) -> None:
             k += 1
             kept = run_dir / f"{stem}.{k}.{ext}"
         (run_dir / name).replace(kept)
+        if ext == "liggghts":
+            kept_log = kept
+    return kept_log
+
+
+def newest_kept_log(run_dir) -> Path | None:
+    """The attempt log set aside last (``log.to*.liggghts``), or None."""
+    logs = list(Path(run_dir).glob("log.to*.liggghts"))
+    return max(logs, key=lambda p: p.stat().st_mtime_ns) if logs else None
 
 
 def log_history(run_dir) -> str:
@@ -212,16 +222,43 @@ def log_history(run_dir) -> str:
     return "".join(p.read_text(errors="replace") for p in parts if p.exists())
 
 
-def cut_log_history(run_dir, step: int) -> None:
+def _history_and(run_dir, attempt_log: Path | None) -> str:
+    run_dir = Path(run_dir)
+    parts = [run_dir / LOG_HISTORY] + ([attempt_log] if attempt_log is not None else [])
+    return "".join(p.read_text(errors="replace") for p in parts if p.exists())
+
+
+def logged_checkpoint(run_dir, step: int, attempt_log: Path | None) -> bool:
+    """Whether the history and ``attempt_log`` hold checkpoint ``step``'s ``DEM_CHECKPOINT`` line
+    (a hard kill can leave a checkpoint whose line the log's buffer never wrote)."""
+    return re.search(rf"^DEM_CHECKPOINT {step}\n", _history_and(run_dir, attempt_log), flags=re.M) is not None
+
+
+def cut_log_history(run_dir, step: int, attempt_log: Path | None) -> None:
     """Before a preparation resumes from its checkpoint at ``step``: :data:`LOG_HISTORY` becomes
-    the trajectory's log up to that checkpoint's ``DEM_CHECKPOINT`` line (the history so far and
-    the interrupted attempt's log, which carries on from the last resume step; what follows the
-    line is the trajectory the interruption cut short), written atomically."""
-    text = log_history(run_dir)
+    the trajectory's log up to that checkpoint's ``DEM_CHECKPOINT`` line: the history so far,
+    then ``attempt_log`` (the interrupted attempt's, set aside by :func:`keep_attempt_logs`; it
+    carries on from the last resume step), and what follows the line is the trajectory the
+    interruption cut short.  Written atomically; cutting again at the same step changes nothing
+    (the line's first occurrence is in the history by then)."""
+    text = _history_and(run_dir, attempt_log)
     m = re.search(rf"^DEM_CHECKPOINT {step}\n", text, flags=re.M)
     if m is None:
         raise ValueError(f"{run_dir}: no DEM_CHECKPOINT {step} line in the logs")
     io.write_text(Path(run_dir) / LOG_HISTORY, text[:m.end()])
+
+
+def ran_past(log: Path, step: int) -> bool:
+    """Whether LIGGGHTS's log ``log`` has a thermo row after ``step`` (an attempt that got going;
+    one whose restart could not be read has none)."""
+    try:
+        text = log.read_text(errors="replace")
+    except OSError:
+        return False
+    for m in re.finditer(r"^\s*(\d+)((?:\s+[-+\d.eE]+){2,})\s*$", text, flags=re.M):
+        if int(m.group(1)) > step:
+            return True
+    return False
 
 
 def vib_start(log: str) -> int:
@@ -239,9 +276,10 @@ def pour_waves(log: str) -> int:
 
 def keep_newest_two(run_dir, step: int) -> int:
     """Before a resume from ``step``: remove every checkpoint but it and the one before it (the deck
-    keeps two); the step of the one before (``step`` itself if there is none)."""
+    keeps two); the step of the one before (-1, which names no file, if there is none: the deck's
+    first new checkpoint must not remove the one it resumed from)."""
     steps = checkpoint_steps(run_dir)
-    older = max((k for k in steps if k < step), default=step)
+    older = max((k for k in steps if k < step), default=-1)
     for k in steps:
         if k not in (step, older):
             checkpoint_path(run_dir, k).unlink(missing_ok=True)

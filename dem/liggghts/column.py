@@ -27,8 +27,9 @@ from ..store import RunDir
 from .rundirs import collapse_params, collapse_prefix, prepare_params, prepare_prefix
 from .checkpoint import (CHECKPOINT_SECONDS, PREP_SERIES, checkpoint_path, cut_log_history, deck_digest,
                          drop_resumed_series, fold_resumed_series, keep_attempt_logs, keep_newest_two,
-                         latest_checkpoint, log_history, logged_h0, pour_waves, read_series, remove_attempt_outputs,
-                         remove_checkpoints, remove_forced_restarts, trim_frames, vib_start)
+                         latest_checkpoint, log_history, logged_checkpoint, logged_h0, newest_kept_log, pour_waves,
+                         ran_past, read_series, remove_attempt_outputs, remove_checkpoints, remove_forced_restarts,
+                         trim_frames, vib_start)
 from .clump import sphere_chain, write_clump_file
 from .deck import render
 from .mesh import plate_triangles, tube_triangles, write_stl
@@ -346,7 +347,8 @@ class Stage:
             pass
         step = latest_checkpoint(run_dir)
         resumed = before.get("resumed_from") or []
-        if failed and step is not None and resumed and resumed[-1] == step:  # a checkpoint that fails to resume
+        if (failed and step is not None and resumed and resumed[-1] == step
+                and not ran_past(run_dir / "log.liggghts", step)):  # a checkpoint that fails to resume (not a timeout)
             checkpoint_path(run_dir, step).unlink(missing_ok=True)
             step = latest_checkpoint(run_dir)
         return step
@@ -450,7 +452,7 @@ class Preparation(Stage):
         if step == "finished":
             self.skip_execute, self.plan = True, None
         elif step is not None:
-            start = self._write_resume(run, ctx, record, step)
+            start, step = self._write_resume(run, ctx, record, step)
             # every DEM_VIB_START of the resumed deck is a top-up's
             self.plan = StepPlan(start=step, end=start + shake_steps + rest_steps, dt=spec.dt, markers={
                 **markers, "DEM_VIB_START": lambda v, k, s: v + topup_steps + rest_steps})
@@ -468,15 +470,24 @@ class Preparation(Stage):
             self.render(run, ctx)
             self.plan = StepPlan(start=0, end=waves * wave_steps + after_pour, dt=spec.dt, markers=markers)
 
-    def _write_resume(self, run: RunDir, ctx: dict, record: dict, step: int) -> int:
-        """Resume from the checkpoint at ``step`` (in the first shaking): the log up to it kept
-        (:data:`~.checkpoint.LOG_HISTORY`), the interrupted attempts' logs set aside, the series'
-        rows up to it kept, the frames after it removed, ``resume.in`` rendered; the step at which
-        the first shaking started."""
+    def _write_resume(self, run: RunDir, ctx: dict, record: dict, step: int) -> tuple[int, int]:
+        """Resume from the checkpoint at ``step`` (in the first shaking; or an older one, when the
+        logs lack its line): the log up to it kept (:data:`~.checkpoint.LOG_HISTORY`), the
+        interrupted attempts' logs set aside, the series' rows up to it kept, the frames after it
+        removed, ``resume.in`` rendered; (the step at which the first shaking started, the step
+        resumed from)."""
         run_dir = run.path
         before = io.read_json(run_dir / PREP_PLAN)
-        cut_log_history(run_dir, step)
-        keep_attempt_logs(run_dir, step)  # the interrupted attempt's log is in the history up to the step
+        # first set the interrupted attempt's log aside (a log with DEM_END must not stand for this attempt's),
+        # then cut the history at the step (again, if an interruption came between the two)
+        attempt_log = keep_attempt_logs(run_dir, step) or newest_kept_log(run_dir)
+        while not logged_checkpoint(run_dir, step, attempt_log):  # a hard kill before the line was written
+            checkpoint_path(run_dir, step).unlink(missing_ok=True)
+            step = latest_checkpoint(run_dir)
+            if step is None:
+                raise LiggghtsOutputError(f"{run_dir}: no checkpoint has its DEM_CHECKPOINT line in the logs; "
+                                          "remove checkpoint.*.restart to start again")
+        cut_log_history(run_dir, step, attempt_log)
         history = log_history(run_dir)
         start, waves = vib_start(history), pour_waves(history)
         left = record["shake_steps"] - (step - start)
@@ -496,7 +507,7 @@ class Preparation(Stage):
                "checkpoint": {**self._checkpoints(left, step, older)}}
         self.deck_file = RESUME_DECK
         io.write_text(run_dir / RESUME_DECK, render(self.template, ctx, self.template_dir, run=str(run_dir)))
-        return start
+        return start, step
 
     def read_results(self, run: RunDir) -> dict:
         return read_prepared(run.path, self.spec, self.spheres, self.layout)
