@@ -91,6 +91,19 @@ def stage_input(stage):
     return run, text.replace(f"Rendered by dem {__version__} for run", "Rendered by dem VERSION for run")
 
 
+def finished_fake_prep(spec, root):
+    """A preparation's run directory as a finished one leaves it (its deck, a record, an empty
+    restart), made without LIGGGHTS."""
+    from dem import io
+    from dem.liggghts.column import Preparation
+
+    prep, _ = stage_input(Preparation(spec, root))
+    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
+                                              "column_height": 0.0175, "run_dir": str(prep.path)})
+    (prep.path / "column.restart").write_text("")
+    return prep
+
+
 @pytest.mark.parametrize("name", REAL_SPECS)
 def test_decks_rendered_from_real_specs_match_the_golden_files(tmp_path, monkeypatch, name):
     import json
@@ -329,15 +342,11 @@ def test_a_resume_deck_has_the_meshes_and_walls_the_run_had_at_its_checkpoints(t
     """The contact histories of the walls are in the checkpoint under the IDs of the mesh and wall
     fixes that stood when it was written; the resume deck must define those, the lifted tube aside
     (it is in no wall), and vibrate the same plate; its h0 is the one given, and it writes its own series."""
-    from dem import io
-    from dem.liggghts.column import Collapse, Preparation
+    from dem.liggghts.column import Collapse
 
     monkeypatch.delenv("DEM_TEMPLATES", raising=False)
     spec = column_spec(0.4)
-    prep, _ = stage_input(Preparation(spec, tmp_path))
-    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
-                                              "column_height": 0.0175, "run_dir": str(prep.path)})
-    (prep.path / "column.restart").write_text("")
+    prep = finished_fake_prep(spec, tmp_path)
     removal, *rest = case.split("-")
     own = {"plate_half_width": 0.2} if "wide" in rest else {"tangential": "no_history"} if "fresh" in rest else {}
     stage = Collapse(prep.path, spec, 2.0, tube_removal=removal, collapse_set=own)
@@ -364,16 +373,12 @@ def test_a_collapse_refuses_a_column_spec_other_than_its_preparations(tmp_path, 
     """The run name of a collapse carries its preparation's name, Gamma, the record and its own
     settings; a spec that differs from the preparation's in anything else would simulate another
     collapse under that name.  The record length and the collapse's own settings may differ."""
-    from dem import io
     from dem.errors import InputError
-    from dem.liggghts.column import Collapse, Preparation
+    from dem.liggghts.column import Collapse
 
     monkeypatch.delenv("DEM_TEMPLATES", raising=False)
     spec = column_spec(0.4)
-    prep, _ = stage_input(Preparation(spec, tmp_path))
-    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
-                                              "column_height": 0.0175, "run_dir": str(prep.path)})
-    (prep.path / "column.restart").write_text("")
+    prep = finished_fake_prep(spec, tmp_path)
     before = sorted(p.name for p in prep.path.iterdir())
     key = next(iter(other["material"])) if "material" in other else next(iter(other))
     with pytest.raises(InputError, match=rf"must be its preparation's, but differs in {key} "):
