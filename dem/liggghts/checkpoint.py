@@ -217,9 +217,7 @@ def newest_kept_log(run_dir) -> Path | None:
 def log_history(run_dir) -> str:
     """The text of a preparation's log over its whole trajectory so far: the log up to its last
     resume step (:data:`LOG_HISTORY`, none if it never resumed), then the present attempt's."""
-    run_dir = Path(run_dir)
-    parts = [run_dir / LOG_HISTORY, run_dir / "log.liggghts"]
-    return "".join(p.read_text(errors="replace") for p in parts if p.exists())
+    return _history_and(run_dir, Path(run_dir) / "log.liggghts")
 
 
 def _history_and(run_dir, attempt_log: Path | None) -> str:

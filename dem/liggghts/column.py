@@ -491,7 +491,7 @@ class Preparation(Stage):
         history = log_history(run_dir)
         start, waves = vib_start(history), pour_waves(history)
         left = record["shake_steps"] - (step - start)
-        if left < 1 or (step - start) % (int(self.spec.chunk_periods) * self.spec.steps_per_period):
+        if left < 1 or (step - start) % ctx["checkpoint"]["chunk"]:
             raise LiggghtsOutputError(f"{run_dir}: checkpoint at step {step} is not a chunk boundary of the first "
                                       f"shaking (from step {start}, {record['shake_steps']} steps); remove "
                                       f"{checkpoint_path(run_dir, step).name} to start again")
@@ -504,7 +504,7 @@ class Preparation(Stage):
         older = keep_newest_two(run_dir, step)
         ctx = {**ctx, "restart": checkpoint_path(run_dir, step).name,
                "resume": {"step": step, "vib_start": start, "waves": waves, "left": left},
-               "checkpoint": {**self._checkpoints(left, step, older)}}
+               "checkpoint": self._checkpoints(left, step, older)}
         self.deck_file = RESUME_DECK
         io.write_text(run_dir / RESUME_DECK, render(self.template, ctx, self.template_dir, run=str(run_dir)))
         return start, step
