@@ -9,7 +9,8 @@ import numpy as np
 from dem import io, theory
 
 
-def _plt():
+def pyplot():
+    """``matplotlib.pyplot`` on the non-interactive Agg backend (figures are written, never shown)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -18,14 +19,22 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path) -> None:
-    io.write_with(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png", metadata={"Software": None}))
-    fig.clf()
+def save_png(fig, path, dpi: int = 120) -> Path:
+    """Write ``fig`` to ``path`` as a PNG and close it.
+
+    The file is written under a temporary name and renamed into place, and without matplotlib's
+    version stamp, so the same figure gives the same bytes. The folder is made if need be.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    io.write_with(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None}))
+    pyplot().close(fig)
+    return path
 
 
 def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[Path]:
     """Write the five PNGs into ``out``; returns their paths."""
-    plt = _plt()
+    plt = pyplot()
     out = Path(out)
     lw = table.lw.to_numpy()
     paths = []
@@ -40,7 +49,7 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
     ax.legend(frameon=False)
     fig.tight_layout()
     paths.append(out / "fig2b_inset_excluded_volume.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     # Fig. 2b: packing fraction and the random contact model
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
@@ -56,7 +65,7 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
     paths.append(out / "fig2b_packing_fraction.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     # Fig. 5a: P(N), shifted vertically
     fig, ax = plt.subplots(figsize=(4.5, 6))
@@ -74,7 +83,7 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
     ax.set_title("Entanglement number (Fig. 5a)")
     fig.tight_layout()
     paths.append(out / "fig5a_PN.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     # Fig. 5b: <N> and rho with the theory
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
@@ -94,7 +103,7 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
     ax.set_title("Entanglements and number density (Fig. 5b)")
     fig.tight_layout()
     paths.append(out / "fig5b_N_rho.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     # Fig. 5c: entanglement density and its peak
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
@@ -115,8 +124,7 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
     ax.legend(frameon=False, fontsize=7)
     fig.tight_layout()
     paths.append(out / "fig5c_rho_ent.png")
-    _save(fig, paths[-1])
-    plt.close("all")
+    save_png(fig, paths[-1])
     return paths
 
 
@@ -129,7 +137,7 @@ def collapse_figure(run_dirs, out: Path, title: str = "", which: str = "phase") 
     ``which``: the h(t) series shown and fitted ("phase" or "mean")."""
     from postprocess.collapse import SERIES, load_collapse, stretched_exponential, stretched_exponential_floor
 
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.6))
     runs = []
     for d in run_dirs:
@@ -154,8 +162,7 @@ def collapse_figure(run_dirs, out: Path, title: str = "", which: str = "phase") 
     ax.legend(frameon=False, fontsize=7)
     fig.tight_layout()
     out = Path(out)
-    _save(fig, out)
-    plt.close("all")
+    save_png(fig, out)
     return out
 
 
@@ -274,7 +281,7 @@ def arrhenius_points(ax, runs, fit_row, f: float, color, label: str) -> None:
 def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
     """Fig. 4a (ln tau against 1/Gamma), Fig. 4b (Delta against l/w), and phi_f and
     <N> against l/w, DEM beside the Monte Carlo table ``mc`` when given."""
-    plt = _plt()
+    plt = pyplot()
     out = Path(out)
     paths = []
     f = float(tidy.f.iloc[0])
@@ -288,7 +295,7 @@ def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
     ax.legend(frameon=False, fontsize=7)
     fig.tight_layout()
     paths.append(out / "fig4a_arrhenius.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     fig, ax = plt.subplots(figsize=(4.8, 3.6))
     for col, name, label in (("C0", "delta_t50", r"$\Delta$ from $t_{50}$"), ("C1", "delta_tau", r"$\Delta$ from $\tau$"),
@@ -309,7 +316,7 @@ def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
     ax.legend(frameon=False, fontsize=7)
     fig.tight_layout()
     paths.append(out / "fig4b_delta.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     for col, mc_col, ylabel, name in (("phi_f", "phi_f_mean", r"$\phi_f$", "phi_f"),
                                       ("N_dem", "N_mean", r"$\langle N\rangle$", "N")):
@@ -324,8 +331,7 @@ def campaign_figures(out: Path, tidy, shapes, mc=None) -> list[Path]:
         ax.set_title(f"{ylabel} against l/w: DEM and Monte Carlo")
         fig.tight_layout()
         paths.append(out / f"{name}_dem_vs_mc.png")
-        _save(fig, paths[-1])
-    plt.close("all")
+        save_png(fig, paths[-1])
     return paths
 
 
@@ -336,7 +342,7 @@ def study_figures(out: Path, tidy, study, which: str = "phase") -> list[Path]:
     shown, "phase" or "mean"; the tidy table's t50 comes from the same series)."""
     from postprocess.collapse import SERIES, collapse_series
 
-    plt = _plt()
+    plt = pyplot()
     out = Path(out)
     f = float(tidy.f.iloc[0])
     groups = list(study[["campaign", "lw"]].itertuples(index=False))
@@ -358,7 +364,7 @@ def study_figures(out: Path, tidy, study, which: str = "phase") -> list[Path]:
     ax.legend(frameon=False, fontsize=6)
     fig.tight_layout()
     paths = [out / "arrhenius.png"]
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     gammas = sorted(tidy.gamma.unique())
     fig, axes = plt.subplots(1, len(gammas), figsize=(3.2 * len(gammas), 3.2), sharey=True, squeeze=False)
@@ -387,6 +393,5 @@ def study_figures(out: Path, tidy, study, which: str = "phase") -> list[Path]:
     axes[0, -1].legend(labelled.values(), labelled.keys(), frameon=False, fontsize=6)
     fig.tight_layout()
     paths.append(out / "collapse_curves.png")
-    _save(fig, paths[-1])
-    plt.close("all")
+    save_png(fig, paths[-1])
     return paths

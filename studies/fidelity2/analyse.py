@@ -27,6 +27,7 @@ from dem.campaign import CampaignSpec, campaign_status
 from dem.liggghts.poses import column_entanglement, fit_poses
 from postprocess.collapse import load_collapse
 from postprocess.vtk import read_frame
+from postprocess.figures import pyplot, save_png
 
 
 def template(run_dir: Path) -> np.ndarray:
@@ -122,9 +123,7 @@ def log_and_saturating_fits(t: np.ndarray, N: np.ndarray) -> dict:
 
 
 def preparation_figure(series: dict, out: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.3))
     fits = []
@@ -156,8 +155,7 @@ def preparation_figure(series: dict, out: Path) -> None:
     axes[1].set_title("jumps: top-ups", fontsize=8)
     axes[2].set_title("dotted: a + b ln t", fontsize=8)
     fig.tight_layout()
-    io.write_with(out / "preparation.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "preparation.png", dpi=130)
     io.write_csv(out / "preparation_N_fits.csv", pd.DataFrame(fits))
 
 
@@ -199,9 +197,7 @@ def collapses(spec: CampaignSpec, root: Path, out: Path, n_every: int = 1) -> pd
 
 
 def collapse_N_figure(cur: pd.DataFrame, out: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     gammas = sorted(cur.gamma.unique())
     fig, axes = plt.subplots(1, len(gammas), figsize=(3.3 * len(gammas), 3.2), sharey=True, squeeze=False)
@@ -218,8 +214,7 @@ def collapse_N_figure(cur: pd.DataFrame, out: Path) -> None:
     axes[0, 0].set_ylabel("h/h0 (phase-sampled), <N>/<N>0")
     axes[0, -1].legend(frameon=False, fontsize=6)
     fig.tight_layout()
-    io.write_with(out / "collapse_N.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "collapse_N.png", dpi=130)
 
 
 def probes(folder: Path, out: Path) -> pd.DataFrame:
@@ -287,9 +282,7 @@ def h_figure(coll: pd.DataFrame, spec: CampaignSpec, root: Path, probe_dir: Path
     and, in grey, the probes of the 20 s preparation poured to the height (phase-sampled)."""
     import re
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     import matplotlib.ticker
 
     from postprocess.collapse import collapse_series
@@ -322,8 +315,7 @@ def h_figure(coll: pd.DataFrame, spec: CampaignSpec, root: Path, probe_dir: Path
     axes[0, 0].plot([], [], "-", color="0.7", label="probes: poured to height, phase-sampled")
     axes[0, 0].legend(frameon=False, fontsize=6)
     fig.tight_layout()
-    io.write_with(out / "h_t.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "h_t.png", dpi=130)
 
 
 def main(argv=None) -> int:

@@ -34,6 +34,7 @@ from dem import io
 from dem.campaign import CampaignSpec, campaign_status
 from postprocess.fits import welch_difference
 from postprocess.reports import collapse_table, shape_table
+from postprocess.figures import pyplot, save_png
 
 MEASURES = ("t50", "tau_fit", "beta", "floor", "h_end_over_h0")
 
@@ -115,9 +116,7 @@ def activation(tidy: pd.DataFrame, f: float) -> pd.DataFrame:
 def figure(tidy: pd.DataFrame, big: str, small: str, t_record: float, out: Path) -> None:
     """h/h0 (phase-sampled) against t at each Gamma of the big column: the big column solid, the
     small dashed, one colour per fill; the records are shown whole, the fits' window is shaded."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from postprocess.collapse import collapse_series
 
@@ -137,8 +136,7 @@ def figure(tidy: pd.DataFrame, big: str, small: str, t_record: float, out: Path)
         ax.legend(frameon=False, fontsize=5.5)
     axes[0, 0].set_ylabel("h/h0 (phase-sampled)")
     fig.tight_layout()
-    io.write_with(out / "columns_h_t.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "columns_h_t.png", dpi=130)
 
 
 def main(argv=None) -> int:

@@ -23,6 +23,7 @@ import pandas as pd
 from dem import io
 from dem.liggghts.protocol import spec_of_record
 from postprocess.contacts import ContactStatistics, contact_files, read_contact_dump
+from postprocess.figures import pyplot, save_png
 
 
 def prepared_spec(run_dir: Path):
@@ -63,9 +64,7 @@ def analyse_run(run_dir: Path):
 
 
 def figures(table: pd.DataFrame, overlaps, out: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
     bins = np.geomspace(1e-4, 0.5, 50)
@@ -78,8 +77,7 @@ def figures(table: pd.DataFrame, overlaps, out: Path) -> None:
     ax.set_ylabel("density")
     ax.legend(frameon=False, fontsize=6)
     fig.tight_layout()
-    io.write_with(out / "contacts_overlap.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "contacts_overlap.png", dpi=130)
 
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
     for k, (label, g) in enumerate(table.groupby("label", sort=False)):
@@ -95,8 +93,7 @@ def figures(table: pd.DataFrame, overlaps, out: Path) -> None:
         ax.set_xlabel("t from the start of the vibration / s")
     axes[0].legend(frameon=False, fontsize=6)
     fig.tight_layout()
-    io.write_with(out / "contacts_windows.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "contacts_windows.png", dpi=130)
 
 
 def frame_series(run_dir: Path) -> pd.DataFrame:

@@ -31,6 +31,7 @@ from scipy import stats
 from dem import io
 from dem.campaign import CampaignSpec, campaign_status
 from postprocess.collapse import CREEP_BANDS, collapse_series, creep_band, creep_rates
+from postprocess.figures import pyplot, save_png
 
 SERIES = "h_phase_over_h0"
 
@@ -80,9 +81,7 @@ def frequency_table(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def figure(table: pd.DataFrame, out: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     bands = [creep_band(hi, lo) for hi, lo in CREEP_BANDS]
     fig, axes = plt.subplots(1, len(bands), figsize=(3.6 * len(bands), 3.2), sharey=True)
@@ -102,8 +101,7 @@ def figure(table: pd.DataFrame, out: Path) -> None:
     axes[0].set_ylabel("creep rate / h0 per 100 cycles\n(phase-sampled; ▽ upper bound)")
     axes[-1].legend(frameon=False, fontsize=6)
     fig.tight_layout()
-    io.write_with(out / "creep.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "creep.png", dpi=130)
 
 
 def main(argv=None) -> int:

@@ -29,6 +29,7 @@ import pandas as pd
 from dem import io
 from dem.campaign import CampaignSpec, campaign_status
 from postprocess.collapse import collapse_fit, collapse_series
+from postprocess.figures import pyplot, save_png
 
 SERIES = "h_phase_over_h0"
 TIMES = (1.0, 3.0, 10.0)  # s of vibration at which h/h0 is tabled
@@ -130,9 +131,7 @@ def two_point_delta(table: pd.DataFrame) -> pd.DataFrame:
 def figure(table: pd.DataFrame, out: Path) -> None:
     """h/h0 against t per hypothesis (columns) and Gamma (rows): the hypothesis (solid, one
     colour per fill) and BASE on the same fill (dashed, the same colour); both phase-sampled."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     names = list(dict.fromkeys(table.hypothesis))
     gammas = sorted(set(table.gamma))
@@ -158,8 +157,7 @@ def figure(table: pd.DataFrame, out: Path) -> None:
         axes[0, 0].set_ylabel("h/h0 (phase-sampled)")
         axes[-1, 0].set_ylabel("h/h0 (phase-sampled)")
     fig.tight_layout()
-    io.write_with(out / "hypotheses_h_t.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "hypotheses_h_t.png", dpi=130)
 
 
 def cycles_figure(table: pd.DataFrame, out: Path) -> None:
@@ -167,9 +165,7 @@ def cycles_figure(table: pd.DataFrame, out: Path) -> None:
     at every frequency (BASE's 30 Hz in grey).  Under the paper's law (f tau constant at fixed
     Gamma) the curves fall on one another against cycles; a creep set by time alone (the column
     slumping at the rate it can rearrange under its own weight) makes them meet against t."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     freq = table[table.f != 30.0]
     if freq.empty:
@@ -203,8 +199,7 @@ def cycles_figure(table: pd.DataFrame, out: Path) -> None:
     for i in range(2):
         axes[i, 0].set_ylabel("h/h0 (phase-sampled)")
     fig.tight_layout()
-    io.write_with(out / "hypotheses_cycles.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "hypotheses_cycles.png", dpi=130)
 
 
 def main(argv=None) -> int:

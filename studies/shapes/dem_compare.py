@@ -28,6 +28,7 @@ import pandas as pd
 from dem import io
 from dem.errors import InputError
 from postprocess.fits import welch_difference
+from postprocess.figures import pyplot, save_png
 
 
 def family(label: str) -> str:
@@ -115,9 +116,7 @@ def compare(collapses: pd.DataFrame, mc: pd.DataFrame) -> pd.DataFrame:
 
 
 def figure(collapses: pd.DataFrame, mc: pd.DataFrame, out: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     rho = dict(zip(mc.family, mc.mc_rho_ent))
     gammas = sorted(set(collapses.gamma))
@@ -137,8 +136,7 @@ def figure(collapses: pd.DataFrame, mc: pd.DataFrame, out: Path) -> None:
         ax.set_xlabel("Monte Carlo ρ_ent at the member / D⁻³")
     axes[-1].legend(frameon=False, fontsize=7)
     fig.tight_layout()
-    io.write_with(out / "compare.png", lambda p: fig.savefig(p, dpi=130))
-    plt.close(fig)
+    save_png(fig, out / "compare.png", dpi=130)
 
 
 def main(argv=None) -> int:

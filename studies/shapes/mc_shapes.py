@@ -43,6 +43,7 @@ from dem import theory
 from dem.geometry import family_shape, shape_spec
 from dem.sweep import SweepSpec, lw_key, parse_lw, run_sweep
 from postprocess import fits
+from postprocess.figures import pyplot, save_png
 
 SEED = 2012
 SAMPLES = 2_000_000
@@ -310,24 +311,9 @@ def fits_row(res: dict) -> dict:
 
 
 # -------------------------------------------------------------- figures
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120, metadata={"Software": None})
-    fig.clf()
-
-
 def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Path]:
     """The five figures of a sweep (Figs. 2b, its inset, 5a-c) against the family's angle."""
-    plt = _plt()
+    plt = pyplot()
     fam, key = res["family"], res["key"]
     t, f = res["table"], res["fits"]
     x = t[key].to_numpy()
@@ -347,7 +333,7 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
     paths.append(d / "fig2b_inset_excluded_volume.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
     ax.errorbar(x, t.phi_f_mean, yerr=t.phi_f_sd, fmt="o", ms=4, mfc="white", label=r"$\phi_f$ (pile height)")
@@ -360,7 +346,7 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
     paths.append(d / "fig2b_packing_fraction.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     fig, ax = plt.subplots(figsize=(4.5, 5))
     for k, a in enumerate(x):
@@ -375,7 +361,7 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
     ax.set_title(f"Fig. 5a: {what}", fontsize=8)
     fig.tight_layout()
     paths.append(d / "fig5a_PN.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     fig, ax = plt.subplots(figsize=(4.5, 4.0))
     a = f["alpha"]
@@ -394,7 +380,7 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
     ax.set_title(f"Fig. 5b: {what}", fontsize=8)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
     paths.append(d / "fig5b_N_rho.png")
-    _save(fig, paths[-1])
+    save_png(fig, paths[-1])
 
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
     ax.errorbar(x, t.rho_ent, yerr=t.rho_ent_sd, fmt="o", ms=4, mfc="white", label=r"$\rho_{ent}$ measured (± sd)")
@@ -411,13 +397,12 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
     ax.legend(frameon=False, fontsize=6, loc="best")
     fig.tight_layout()
     paths.append(d / "fig5c_rho_ent.png")
-    _save(fig, paths[-1])
-    plt.close("all")
+    save_png(fig, paths[-1])
     return paths
 
 
 def u_vs_z_figure(u: dict, z: dict, docs: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(9, 7))
     for res, col, mk in ((u, "C0", "o"), (z, "C1", "s")):
         t, f, name = res["table"], res["fits"], res["family"]
@@ -459,8 +444,7 @@ def u_vs_z_figure(u: dict, z: dict, docs: Path) -> Path:
     fig.suptitle("u against z (translation-only packings, 3 replicas, seed 2012)", fontsize=10)
     fig.tight_layout()
     path = docs / "u_vs_z.png"
-    _save(fig, path)
-    plt.close("all")
+    save_png(fig, path)
     return path
 
 
@@ -469,7 +453,7 @@ FAMILY_COLOURS = {"u": "C0", "z": "C1", "bent": "C2", "c": "C3"}
 
 
 def summary_figure(best: list[dict], ref_u: dict, docs: Path, tag: str = "") -> Path:
-    plt = _plt()
+    plt = pyplot()
     labels = {"u": "u (best l/w)", "z": "z (best l/w)", "bent": f"bent (best θ,\nl/w = {LW_FIXED})",
               "c": f"c (best Θ,\nrod of u at {LW_FIXED})"}
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.8))
@@ -494,8 +478,7 @@ def summary_figure(best: list[dict], ref_u: dict, docs: Path, tag: str = "") -> 
     axes[2].set_title(r"its $\langle N\rangle$", fontsize=9)
     fig.tight_layout()
     path = docs / "summary_best_rho_ent.png"
-    _save(fig, path)
-    plt.close("all")
+    save_png(fig, path)
     return path
 
 
@@ -507,7 +490,7 @@ def _member_label(b: dict) -> str:
 
 def members_figure(docs: Path) -> Path:
     """The centre lines and internal regions of the members (with the entangling area's margin D)."""
-    plt = _plt()
+    plt = pyplot()
     rows = [("bent", a) for a in BENT_ANGLES] + [("c", a) for a in C_ANGLES] + [("z", None), ("u", None)]
     fig, axes = plt.subplots(2, 9, figsize=(14, 4.4))
     for ax in axes.flat:
@@ -528,8 +511,7 @@ def members_figure(docs: Path) -> Path:
                  fontsize=9)
     fig.tight_layout()
     path = docs / "members.png"
-    _save(fig, path)
-    plt.close("all")
+    save_png(fig, path)
     return path
 
 
