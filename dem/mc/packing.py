@@ -60,6 +60,33 @@ def _cell_coord(x, cs, nc, periodic):
 
 
 @njit(inline="always")
+def _neighbour_cells(ix, iy, iz, ncx, ncy, ncz, periodic, cells):
+    """Write the flat indices of the cells around cell (ix, iy, iz) into ``cells`` (27 long), in the
+    order x, then y, then z from -1 to +1; returns how many. x and y wrap when ``periodic``, else cells
+    outside the grid are left out; z never wraps."""
+    m = 0
+    for dx in range(-1, 2):
+        jx = ix + dx
+        if periodic:
+            jx %= ncx
+        elif jx < 0 or jx >= ncx:
+            continue
+        for dy in range(-1, 2):
+            jy = iy + dy
+            if periodic:
+                jy %= ncy
+            elif jy < 0 or jy >= ncy:
+                continue
+            for dz in range(-1, 2):
+                jz = iz + dz
+                if jz < 0 or jz >= ncz:
+                    continue
+                cells[m] = (jx * ncy + jy) * ncz + jz
+                m += 1
+    return m
+
+
+@njit(inline="always")
 def _chunk_ends(seg, p, s, t0, t1):
     ax = seg[p, s, 0, 0] + t0 * (seg[p, s, 1, 0] - seg[p, s, 0, 0])
     ay = seg[p, s, 0, 1] + t0 * (seg[p, s, 1, 1] - seg[p, s, 0, 1])
@@ -100,8 +127,8 @@ def _bin_one(seg, p, k, ch_seg, ch_t0, ch_t1, lx, ly, csx, csy, csz, ncx, ncy, n
 
 # -------------------------------------------------- step (i): RSA insertion
 @njit(cache=True)
-def _chunk_overlaps(seg, p, k, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, head, nxt, cen, D, skip_p):
-    """Does chunk k of particle p overlap any binned chunk (other than skip_p's)?"""
+def _chunk_overlaps(seg, p, k, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, head, nxt, cen, D, skip_p, cells):
+    """Does chunk k of particle p overlap any binned chunk (other than skip_p's)? ``cells``: scratch of 27."""
     lx, ly = grid[0], grid[1]
     csx, csy, csz = grid[3], grid[4], grid[5]
     ncx, ncy, ncz = int(grid[6]), int(grid[7]), int(grid[8])
@@ -114,39 +141,24 @@ def _chunk_overlaps(seg, p, k, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, he
     iy = int(np.floor(y / csy))
     iz = _cell_coord(z, csz, ncz, False)
     D2 = D * D
-    for dx in range(-1, 2):
-        jx = ix + dx
-        if periodic:
-            jx %= ncx
-        elif jx < 0 or jx >= ncx:
-            continue
-        for dy in range(-1, 2):
-            jy = iy + dy
-            if periodic:
-                jy %= ncy
-            elif jy < 0 or jy >= ncy:
-                continue
-            for dz in range(-1, 2):
-                jz = iz + dz
-                if jz < 0 or jz >= ncz:
-                    continue
-                c = head[(jx * ncy + jy) * ncz + jz]
-                while c >= 0:
-                    q = c // nch
-                    if q != skip_p:
-                        kk = c - q * nch
-                        sx = _min_image(cen[c, 0] - x, Lx)
-                        sy = _min_image(cen[c, 1] - y, Ly)
-                        sz = cen[c, 2] - z
-                        reach = ch_half[k] + ch_half[kk] + D
-                        if sx * sx + sy * sy + sz * sz < reach * reach:
-                            # shift the other chunk to the image nearest to us
-                            ox = x + sx - cen[c, 0]
-                            oy = y + sy - cen[c, 1]
-                            ux, uy, uz, vx, vy, vz = _chunk_ends(seg, q, ch_seg[kk], ch_t0[kk], ch_t1[kk])
-                            if _seg_dist2(ax, ay, az, bx, by, bz, ux + ox, uy + oy, uz, vx + ox, vy + oy, vz) < D2:
-                                return True
-                    c = nxt[c]
+    for m in range(_neighbour_cells(ix, iy, iz, ncx, ncy, ncz, periodic, cells)):
+        c = head[cells[m]]
+        while c >= 0:
+            q = c // nch
+            if q != skip_p:
+                kk = c - q * nch
+                sx = _min_image(cen[c, 0] - x, Lx)
+                sy = _min_image(cen[c, 1] - y, Ly)
+                sz = cen[c, 2] - z
+                reach = ch_half[k] + ch_half[kk] + D
+                if sx * sx + sy * sy + sz * sz < reach * reach:
+                    # shift the other chunk to the image nearest to us
+                    ox = x + sx - cen[c, 0]
+                    oy = y + sy - cen[c, 1]
+                    ux, uy, uz, vx, vy, vz = _chunk_ends(seg, q, ch_seg[kk], ch_t0[kk], ch_t1[kk])
+                    if _seg_dist2(ax, ay, az, bx, by, bz, ux + ox, uy + oy, uz, vx + ox, vy + oy, vz) < D2:
+                        return True
+            c = nxt[c]
     return False
 
 
@@ -166,6 +178,7 @@ def _insert(body, ch_seg, ch_t0, ch_t1, ch_half, D, grid, periodic, max_fail, n_
     nch = ch_seg.shape[0]
     r = 0.5 * D
     R = np.empty((3, 3))
+    cells = np.empty(27, np.int64)
     n = 0
     fails = 0
     attempts = 0
@@ -208,7 +221,7 @@ def _insert(body, ch_seg, ch_t0, ch_t1, ch_half, D, grid, periodic, max_fail, n_
                     seg[n, s, e, d] += pos[n, d]
         hit = False
         for k in range(nch):
-            if _chunk_overlaps(seg, n, k, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, head, nxt, cen, D, n):
+            if _chunk_overlaps(seg, n, k, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, head, nxt, cen, D, n, cells):
                 hit = True
                 break
         if hit:
@@ -253,11 +266,12 @@ def _unlink(c, head, nxt, prv, cell_of):
 
 @njit(cache=True)
 def _relist(i, ref, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, cutoff,
-            head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp):
+            head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp, cells):
     """Recompute every neighbour pair of particle i from the reference positions.
 
     Pair (a, b) is listed iff the reference segments are closer than
     ``cutoff``.  Returns the next stamp, or -1 if a neighbour list overflowed.
+    ``cells``: scratch of 27.
     """
     ns = ref.shape[1]
     nch = ch_seg.shape[0]
@@ -294,42 +308,27 @@ def _relist(i, ref, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, cutoff,
         ix = _cell_coord(x, grid[3], ncx, periodic)
         iy = _cell_coord(y, grid[4], ncy, periodic)
         iz = _cell_coord(z, grid[5], ncz, False)
-        for dx in range(-1, 2):
-            jx = ix + dx
-            if periodic:
-                jx %= ncx
-            elif jx < 0 or jx >= ncx:
-                continue
-            for dy in range(-1, 2):
-                jy = iy + dy
-                if periodic:
-                    jy %= ncy
-                elif jy < 0 or jy >= ncy:
-                    continue
-                for dz in range(-1, 2):
-                    jz = iz + dz
-                    if jz < 0 or jz >= ncz:
-                        continue
-                    c = head[(jx * ncy + jy) * ncz + jz]
-                    while c >= 0:
-                        q = c // nch
-                        kk = c - q * nch
-                        b = q * ns + ch_seg[kk]
-                        if q != i and mark[b] != stamp:
-                            sx = _min_image(cen[c, 0] - x, Lx)
-                            sy = _min_image(cen[c, 1] - y, Ly)
-                            sz = cen[c, 2] - z
-                            reach = ch_half[k] + ch_half[kk] + cutoff
-                            if sx * sx + sy * sy + sz * sz < reach * reach:
-                                mark[b] = stamp
-                                if _pair_dist2(ref, i, s, q, ch_seg[kk], Lx, Ly) < cut2:
-                                    if nb_cnt[a] == acap or nb_cnt[b] == acap:
-                                        return -1
-                                    nb[a, nb_cnt[a]] = b
-                                    nb_cnt[a] += 1
-                                    nb[b, nb_cnt[b]] = a
-                                    nb_cnt[b] += 1
-                        c = nxt[c]
+        for m in range(_neighbour_cells(ix, iy, iz, ncx, ncy, ncz, periodic, cells)):
+            c = head[cells[m]]
+            while c >= 0:
+                q = c // nch
+                kk = c - q * nch
+                b = q * ns + ch_seg[kk]
+                if q != i and mark[b] != stamp:
+                    sx = _min_image(cen[c, 0] - x, Lx)
+                    sy = _min_image(cen[c, 1] - y, Ly)
+                    sz = cen[c, 2] - z
+                    reach = ch_half[k] + ch_half[kk] + cutoff
+                    if sx * sx + sy * sy + sz * sz < reach * reach:
+                        mark[b] = stamp
+                        if _pair_dist2(ref, i, s, q, ch_seg[kk], Lx, Ly) < cut2:
+                            if nb_cnt[a] == acap or nb_cnt[b] == acap:
+                                return -1
+                            nb[a, nb_cnt[a]] = b
+                            nb_cnt[a] += 1
+                            nb[b, nb_cnt[b]] = a
+                            nb_cnt[b] += 1
+                c = nxt[c]
     return stamp
 
 
@@ -402,6 +401,7 @@ def _settle(
     nb = np.empty((n * ns, acap), np.int64)
     nb_cnt = np.zeros(n * ns, np.int64)
     mark = np.full(n * ns, -1, np.int64)
+    cells = np.empty(27, np.int64)
     ref = seg[:n].copy()
     # bin everything, then list all pairs particle by particle
     for p in range(n):
@@ -414,7 +414,7 @@ def _settle(
     hist = np.empty(max_sweeps)
     for p in range(n):
         stamp = _relist(p, ref, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, D + skin,
-                        head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp)
+                        head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp, cells)
         if stamp < 0:
             return hist[:0].copy(), 0, 0, 0, False, -1
     # largest end-point displacement of one trial move
@@ -542,7 +542,7 @@ def _settle(
             if moved2 > limit2:
                 ref[i] = seg[i]
                 stamp = _relist(i, ref, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, D + skin,
-                                head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp)
+                                head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp, cells)
                 if stamp < 0:
                     return hist[:0].copy(), trials, accepted, relists, False, -1
                 relists += 1
@@ -578,6 +578,7 @@ def _solid_fraction_grid(seg, n, ch_seg, ch_t0, ch_t1, grid, periodic, D, z_lo, 
     nxt = np.empty(n * nch, np.int64)
     cen = np.empty((n * nch, 3))
     _bin_all(seg, n, ch_seg, ch_t0, ch_t1, grid, periodic, head, nxt, cen)
+    cells = np.empty(27, np.int64)
     r2 = 0.25 * D * D
     nx = int(lx / spacing)
     ny = int(ly / spacing)
@@ -593,37 +594,18 @@ def _solid_fraction_grid(seg, n, ch_seg, ch_t0, ch_t1, grid, periodic, D, z_lo, 
                 z = z_lo + (cz + 0.5) * spacing
                 iz = _cell_coord(z, csz, ncz, False)
                 found = False
-                for dx in range(-1, 2):
-                    jx = ix + dx
-                    if periodic:
-                        jx %= ncx
-                    elif jx < 0 or jx >= ncx:
-                        continue
-                    for dy in range(-1, 2):
-                        jy = iy + dy
-                        if periodic:
-                            jy %= ncy
-                        elif jy < 0 or jy >= ncy:
-                            continue
-                        for dz in range(-1, 2):
-                            jz = iz + dz
-                            if jz < 0 or jz >= ncz:
-                                continue
-                            c = head[(jx * ncy + jy) * ncz + jz]
-                            while c >= 0:
-                                q = c // nch
-                                kk = c - q * nch
-                                ox = _min_image(cen[c, 0] - x, Lx) - (cen[c, 0] - x)
-                                oy = _min_image(cen[c, 1] - y, Ly) - (cen[c, 1] - y)
-                                ax, ay, az, bx, by, bz = _chunk_ends(seg, q, ch_seg[kk], ch_t0[kk], ch_t1[kk])
-                                if _point_seg_dist2(x, y, z, ax + ox, ay + oy, az, bx + ox, by + oy, bz) < r2:
-                                    found = True
-                                    break
-                                c = nxt[c]
-                            if found:
-                                break
-                        if found:
+                for m in range(_neighbour_cells(ix, iy, iz, ncx, ncy, ncz, periodic, cells)):
+                    c = head[cells[m]]
+                    while c >= 0:
+                        q = c // nch
+                        kk = c - q * nch
+                        ox = _min_image(cen[c, 0] - x, Lx) - (cen[c, 0] - x)
+                        oy = _min_image(cen[c, 1] - y, Ly) - (cen[c, 1] - y)
+                        ax, ay, az, bx, by, bz = _chunk_ends(seg, q, ch_seg[kk], ch_t0[kk], ch_t1[kk])
+                        if _point_seg_dist2(x, y, z, ax + ox, ay + oy, az, bx + ox, by + oy, bz) < r2:
+                            found = True
                             break
+                        c = nxt[c]
                     if found:
                         break
                 if found:
