@@ -92,8 +92,9 @@ def run(args) -> int:
         import json as _json
 
         from . import io
-        from .campaign import run_task
+        from .campaign import run_task, task_run
 
+        task_run(spec, args.index)  # a bad index is refused before the store is made
         io.ensure_writable_dir(root, option="--root")  # a bad store is bad input, not a failed run
         rec = run_task(spec, root, args.index)
         print(_json.dumps(rec))

@@ -253,3 +253,12 @@ def test_a_task_whose_root_is_a_file_is_bad_input(tmp_path, capsys):
     code, err = run_main(["campaign", "task", str(write_spec(tmp_path)), "--root", str(root), "--index", "0"], capsys)
     assert_one_line(code, err, "--root", "is not a directory")
     assert root.read_text() == "not a store"
+
+
+def test_a_task_index_outside_the_campaign_makes_no_store(tmp_path, capsys):
+    from campaign_specs import write_spec
+
+    root = tmp_path / "store"
+    code, err = run_main(["campaign", "task", str(write_spec(tmp_path)), "--root", str(root), "--index", "999"], capsys)
+    assert_one_line(code, err, "task index must be in [0, ", "got 999")
+    assert not root.exists()

@@ -40,7 +40,7 @@ from ..liggghts.protocol import TUBE_REMOVALS
 from ..store import HEARTBEAT, LOCK, STALE_AFTER, RunDir, error_message
 from .driver import campaign_status, format_status, run_campaign
 from .report import collect_results, compare_campaigns, write_report
-from .slurm import run_task, sbatch_script, slurm_arrays, task_list
+from .slurm import run_task, sbatch_script, slurm_arrays, task_list, task_run
 from .spec import SPEC_KEYS, CampaignSpec, Run, expand, preparations
 from .tasks import collapse_task, make_spec, prepare_task, run_here, spec_json
 
@@ -79,6 +79,6 @@ def _wait_unlocked(run_dir) -> None:
 
 
 __all__ = ["CampaignSpec", "Run", "expand", "preparations", "run_campaign", "campaign_status", "format_status",
-           "collect_results", "write_report", "compare_campaigns", "shape_table", "task_list", "run_task",
+           "collect_results", "write_report", "compare_campaigns", "shape_table", "task_list", "task_run", "run_task",
            "sbatch_script", "slurm_arrays", "prepare_task", "collapse_task", "run_here", "spec_json", "make_spec",
            "RunDir", "HEARTBEAT", "STALE_AFTER", "LOCK", "SPEC_KEYS", "TUBE_REMOVALS"]

@@ -39,14 +39,19 @@ def slurm_arrays(runs: list[Run]) -> list[tuple[str, float | None, list[int]]]:
     return arrays
 
 
+def task_run(spec: CampaignSpec, index: int) -> Run:
+    """The run of task ``index`` (InputError, naming the allowed range, outside the expansion)."""
+    runs = expand(spec)
+    if not 0 <= index < len(runs):
+        raise InputError(f"task index must be in [0, {len(runs) - 1}], got {index}")
+    return runs[index]
+
+
 def run_task(spec: CampaignSpec, root, index: int) -> dict:
     """Run task ``index`` of the campaign here (one SLURM array element)."""
     from .tasks import run_here
 
-    runs = expand(spec)
-    if not 0 <= index < len(runs):
-        raise InputError(f"task index must be in [0, {len(runs) - 1}], got {index}")
-    return run_here(runs[index], root)
+    return run_here(task_run(spec, index), root)
 
 
 def sbatch_script(spec: CampaignSpec, spec_path, root, partition: str | None = None, time_limit: str = "24:00:00",
