@@ -79,7 +79,7 @@ def run_fit(args) -> int:
             res = read_collapse(d)
         except (OSError, ValueError, KeyError, TypeError) as exc:  # a damaged or unfinished run directory
             raise InputError(f"{d}: cannot be refitted ({type(exc).__name__}: {exc})") from None
-        res.update({k: old[k] for k in ("wall_seconds", "software") if k in old})
+        res.update({k: old[k] for k in ("wall_seconds", "wall_seconds_total", "software") if k in old})
         io.write_json(d / "result.json", res)
         print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
     return 0

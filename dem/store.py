@@ -238,7 +238,12 @@ class RunDir:
         the attempts' history first; the previous failure is there already."""
         left = read_record(self.path / RUNNING)
         if left is not None:
-            self._attempt("vanished", None, {k: left.get(k) for k in ("host", "pid", "since", "beat")})
+            extra = {k: left.get(k) for k in ("host", "pid", "since", "beat")}
+            try:  # at least this long: from its start to its last heartbeat
+                extra["seconds"] = max(0.0, float(left["beat"]) - float(left["since"]))
+            except (KeyError, TypeError, ValueError):
+                pass
+            self._attempt("vanished", None, extra)
         (self.path / FAILED).unlink(missing_ok=True)
         return self._write_running(since)
 
@@ -249,26 +254,30 @@ class RunDir:
                                             "beat": now})
         return since
 
-    def mark_failed(self, error) -> str | None:
+    def mark_failed(self, error, since: float | None = None) -> str | None:
         """``failed.json``: the error (an exception, with its type, traceback and, when it has
         them, the step that raised and the exit code or signal; or a message).  Returns its
-        one-line message; a run directory that could not be made records nothing."""
+        one-line message; a run directory that could not be made records nothing.  ``since``:
+        when the attempt started (time.time()), for its wall seconds in the history."""
         message = error_message(error)
         record = failure_record(error)
         if self.path.is_dir():
             io.write_json(self.path / FAILED, {**record, "at": time.time(), "host": socket.gethostname()})
-            self._attempt("failed", error)
+            self._attempt("failed", error, since=since)
         return message
 
-    def mark_done(self) -> None:
+    def mark_done(self, since: float | None = None) -> None:
         """A run that succeeded has no failed record."""
         if self.path.is_dir():
             (self.path / FAILED).unlink(missing_ok=True)
-            self._attempt("done", None)
+            self._attempt("done", None, since=since)
 
-    def _attempt(self, outcome: str, error, extra: dict | None = None) -> None:
-        line = {"outcome": outcome, "at": time.time(), "host": socket.gethostname(), "pid": os.getpid(),
-                **(failure_record(error) if error is not None else {}), **(extra or {})}
+    def _attempt(self, outcome: str, error, extra: dict | None = None, since: float | None = None) -> None:
+        """One line of the history; with ``since``, the attempt's start and its wall ``seconds``."""
+        now = time.time()
+        timing = {} if since is None else {"since": since, "seconds": max(0.0, now - since)}
+        line = {"outcome": outcome, "at": now, "host": socket.gethostname(), "pid": os.getpid(),
+                **(failure_record(error) if error is not None else {}), **timing, **(extra or {})}
         line.pop("traceback", None)  # failed.json keeps it; the history keeps the one-line reasons
         with open(self.path / ATTEMPTS, "a") as fh:  # appends of one line each: no partial record is reused
             fh.write(json.dumps(line) + "\n")
@@ -289,31 +298,42 @@ class RunDir:
                 out.append(rec)
         return out
 
-    def end(self, error=None, running: bool = True) -> str | None:
+    def attempts_seconds(self) -> float | None:
+        """The wall seconds of every attempt in the history (None if one of them has no timing:
+        it was recorded by a version before attempts were timed)."""
+        total = 0.0
+        for rec in self.attempts():
+            seconds = rec.get("seconds")
+            if not isinstance(seconds, (int, float)) or isinstance(seconds, bool):
+                return None
+            total += float(seconds)
+        return total
+
+    def end(self, error=None, running: bool = True, since: float | None = None) -> str | None:
         """The end of a run: ``running.json`` is removed (``running``: the caller held the lock),
-        then ``error`` (None: success) is recorded.  Never raises: a record that cannot be
-        written (a full disk) leaves the message, which the caller reports.  Returns the
-        error's one-line message."""
+        then ``error`` (None: success) is recorded, with the attempt's start ``since``, if known.
+        Never raises: a record that cannot be written (a full disk) leaves the message, which
+        the caller reports.  Returns the error's one-line message."""
         message = error_message(error)
         try:
             if running and self.path.is_dir():
                 (self.path / RUNNING).unlink(missing_ok=True)
             if error is None:
-                self.mark_done()
+                self.mark_done(since)
             else:
-                self.mark_failed(error)
+                self.mark_failed(error, since)
         except OSError as exc:
             message = f"{message or 'done'} (and its record could not be written: {exc})"
         return message
 
-    def interrupted(self, error: BaseException) -> None:
+    def interrupted(self, error: BaseException, since: float | None = None) -> None:
         """A run stopped by Ctrl-C, SIGTERM (a batch system's time limit, scancel) or the
-        interpreter's exit: not a failure, but the history says so and ``state`` shows it as
-        pending with that reason."""
+        interpreter's exit: not a failure, but the history says so (with the attempt's wall
+        seconds, given its start ``since``) and ``state`` shows it as pending with that reason."""
         try:
             if self.path.is_dir():
                 (self.path / RUNNING).unlink(missing_ok=True)
-                self._attempt("interrupted", error)
+                self._attempt("interrupted", error, since=since)
         except OSError:
             pass
 
@@ -355,8 +375,8 @@ class RunDir:
                 stop.set()
                 beat.join()  # before the records: the heartbeat must not rewrite running.json after them
                 if interruption is not None:
-                    self.interrupted(interruption)
-            message = self.end(error)
+                    self.interrupted(interruption, since)
+            message = self.end(error, since=since)
         if error is not None and reraise:
             raise error
         return ("done", None) if error is None else ("failed", message)

@@ -14,6 +14,16 @@ from dem import io
 from dem.errors import InputError
 
 
+def run_cost_seconds(record: dict) -> float:
+    """The wall seconds a run cost over all its attempts (an interrupted run resumed from its
+    checkpoint costs its attempts together): ``wall_seconds_total`` when the record has it; for a
+    record from before attempts were timed, ``wall_seconds`` if the run was not resumed; else NaN
+    (not known)."""
+    value = record.get("wall_seconds_total") if "wall_seconds_total" in record else (
+        None if record.get("resumed_from") else record.get("wall_seconds"))
+    return math.nan if value is None else float(value)
+
+
 def collapse_table(runs, campaign: str, t_record: float | None = None):
     """Tidy table, one row per finished collapse (pandas DataFrame).  ``runs``: dicts with
     ``lw``, ``replica``, ``gamma`` and ``run_dir`` of finished collapse runs; ``campaign``: their
@@ -42,7 +52,8 @@ def collapse_table(runs, campaign: str, t_record: float | None = None):
             "model": fit["model"], "t50": fit["t_record"] if censored else fit["t50"], "t50_censored": censored,
             "collapsed": fit["collapsed"], "phi_f": res["phi_f"],
             "bodies": res["bodies"], "lost_bodies": res["lost_bodies"], "N_mean_dem": res["N_mean_dem"],
-            "h0": res["h0"], "h_end": float(h.h_phase_over_h0.iloc[-1]) * res["h0"], "sim_seconds": res["sim_seconds"], "wall_seconds": res.get("wall_seconds"),
+            "h0": res["h0"], "h_end": float(h.h_phase_over_h0.iloc[-1]) * res["h0"], "sim_seconds": res["sim_seconds"],
+            "wall_seconds": run_cost_seconds(res),
             "run_dir": row["run_dir"],
         })
     return pd.DataFrame(rows)
@@ -216,7 +227,7 @@ def write_study(out, campaigns: list[dict]) -> Path:
             g = tidy[tidy.lw == r.lw]
             prep_wall = camp["prep_wall"].get(r.lw, [])
             rows.append({"campaign": camp["name"], "settings": camp["settings"], **r.to_dict(),
-                         "prep_core_s": float(np.nanmean(prep_wall)) if prep_wall else np.nan,
+                         "prep_core_s": float(pd.Series(prep_wall, dtype=float).mean()) if prep_wall else np.nan,
                          "collapse_core_s": float(g.wall_seconds.mean()),
                          "core_s_per_sim_s": float((g.wall_seconds / g.sim_seconds).mean())})
     if not tidies:

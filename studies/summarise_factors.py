@@ -28,6 +28,7 @@ def label(spec: dict) -> str:
 
 def main(root: str, out: str) -> None:
     from postprocess.collapse import fit_arrhenius
+    from postprocess.reports import run_cost_seconds
 
     rows = []
     for prep in sorted(Path(root).glob("prep-*")):
@@ -42,7 +43,7 @@ def main(root: str, out: str) -> None:
                 "tau_fit": r["tau_fit"], "beta": r["beta"], "floor": r["floor"], "model": r["model"],
                 "censored": r["tau_censored"], "h_end": None, "bodies": p["bodies"], "phi_f": p["phi_f"],
                 "phi_vp": p["phi_f"] * p["v_p"] / p["v_clump"], "h0_mm": 1e3 * p["column_height"],
-                "N_dem": p["N_mean_dem"], "prep_wall_s": p["wall_seconds"], "collapse_wall_s": r["wall_seconds"],
+                "N_dem": p["N_mean_dem"], "prep_wall_s": run_cost_seconds(p), "collapse_wall_s": run_cost_seconds(r),
                 "sim_s": r["sim_seconds"], "stopped_early": r.get("stopped_early"),
             })
             h = pd.read_csv(c.parent / "h.csv")

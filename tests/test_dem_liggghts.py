@@ -521,7 +521,13 @@ def test_an_interrupted_preparation_resumes_from_its_checkpoint(tmp_path):
     with pytest.raises(LiggghtsRunError):
         prepare(spec, root, checkpoint_every=5 / 30)
     res = prepare(spec, root, checkpoint_every=5 / 30)
-    assert [a["outcome"] for a in RunDir(run_dir).attempts()] == ["interrupted", "failed", "done"]
+    attempts = RunDir(run_dir).attempts()
+    assert [a["outcome"] for a in attempts] == ["interrupted", "failed", "done"]
+    # the cost of the column is every attempt's (the interrupted one made most of it)
+    assert all(a["seconds"] > 0 for a in attempts) and attempts[-1]["seconds"] >= res["wall_seconds"]
+    assert res["wall_seconds_total"] == pytest.approx(attempts[0]["seconds"] + attempts[1]["seconds"]
+                                                      + res["wall_seconds"])
+    assert ref["wall_seconds_total"] == ref["wall_seconds"]  # one attempt
     step = kept[0]
     assert res["resumed_from"] == [kept[-1], step]
     assert (run_dir / "resume.in").exists() and (run_dir / f"log.to{step}.liggghts").exists()

@@ -2,6 +2,7 @@
 a heartbeat, failed with the traceback, done, state, result).  No LIGGGHTS here."""
 import fcntl
 import json
+import math
 import os
 import socket
 import subprocess
@@ -94,6 +95,34 @@ def test_any_exception_is_a_failed_record_with_its_traceback(tmp_path):
     # a directory that could not be made records nothing, but the message is kept
     assert RunDir(tmp_path / "never").end(ValueError("bad")) == "ValueError: bad"
     assert not (tmp_path / "never").exists()
+
+
+def test_every_attempt_is_timed_and_the_history_sums_them(tmp_path):
+    run = RunDir.init(tmp_path, "r", {})
+    with pytest.raises(KeyboardInterrupt):
+        run.run(lambda: (time.sleep(0.2), (_ for _ in ()).throw(KeyboardInterrupt))[1])
+    assert run.run(lambda: time.sleep(0.1) or (_ for _ in ()).throw(ValueError("bad")))[0] == "failed"
+    now = time.time()  # a process that died: from its start to its last heartbeat
+    io.write_json(run.path / "running.json", {"host": "h", "pid": 1, "since": now - 30.0, "beat": now - 5.0})
+    assert run.run(lambda: None) == ("done", None)
+    history = run.attempts()
+    assert [a["outcome"] for a in history] == ["interrupted", "failed", "vanished", "done"]
+    seconds = [a["seconds"] for a in history]
+    assert seconds[0] >= 0.2 and seconds[1] >= 0.1 and seconds[2] == pytest.approx(25.0) and seconds[3] >= 0
+    assert all(a["at"] - a["since"] == pytest.approx(a["seconds"]) for a in history if a["outcome"] != "vanished")
+    assert run.attempts_seconds() == pytest.approx(sum(seconds))
+    with open(run.path / "attempts.jsonl", "a") as fh:  # a line of a version before attempts were timed
+        fh.write(json.dumps({"outcome": "interrupted", "at": now}) + "\n")
+    assert run.attempts_seconds() is None
+
+
+def test_a_run_cost_counts_every_attempt_when_it_is_known():
+    from postprocess.reports import run_cost_seconds
+
+    assert run_cost_seconds({"wall_seconds": 5.0, "wall_seconds_total": 12.0, "resumed_from": [9]}) == 12.0
+    assert run_cost_seconds({"wall_seconds": 5.0, "resumed_from": []}) == 5.0  # one attempt, before timing
+    assert math.isnan(run_cost_seconds({"wall_seconds": 5.0, "resumed_from": [9]}))  # earlier attempts untimed
+    assert math.isnan(run_cost_seconds({"wall_seconds": 5.0, "wall_seconds_total": None}))
 
 
 def test_ctrl_c_propagates_and_releases_the_lock(tmp_path):

@@ -42,8 +42,6 @@ def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
 def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None) -> Path:
     """A factor study: campaigns that differ in one setting, side by side, in ``out/``
     (:func:`postprocess.reports.write_study`); ``roots``: their stores (default each spec's)."""
-    import numpy as np
-
     from postprocess import reports
 
     out = Path(out)
@@ -58,7 +56,7 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
         if not tidy.empty:
             for row in campaign_status(spec, root):
                 if row["kind"] == "prepare" and row["state"] == "done":
-                    wall = io.read_json(Path(row["run_dir"]) / "result.json").get("wall_seconds") or np.nan
+                    wall = reports.run_cost_seconds(io.read_json(Path(row["run_dir"]) / "result.json"))
                     prep_wall.setdefault(row["lw"], []).append(wall)
         campaigns.append({"name": spec.name, "settings": spec.settings(), "store": root, "f": spec.f, "tidy": tidy,
                           "prep_wall": prep_wall})

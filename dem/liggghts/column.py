@@ -306,6 +306,8 @@ class Stage:
             raise
         result.setdefault("run_dir", str(run.path))
         result["wall_seconds"] = time.perf_counter() - t0
+        earlier = run.attempts_seconds()  # the attempts before this one (interrupted, failed, ...)
+        result["wall_seconds_total"] = None if earlier is None else earlier + result["wall_seconds"]
         result.update(self.summary(result))
         result["software"] = {**io.provenance(), "liggghts": binary_version(self.exe), "mpi_procs": self.mpi_procs}
         result["outputs"] = list(self.required)  # what must stand beside result.json for the run to be done
@@ -900,7 +902,7 @@ def read_collapse(run_dir, prep: dict | None = None) -> dict:
         "N_mean_dem": prep.get("N_mean_dem"),
         "h0": h0, "sim_seconds": (stop_step - t0_step) * dt,
         "stopped_early": stop_step - t0_step < tm["collapse_steps"],
-        # the steps it resumed from (wall_seconds then counts the last attempt only)
+        # the steps it resumed from (wall_seconds then counts the last attempt only; wall_seconds_total all)
         "resumed_from": tm.get("resumed_from", []),
         "run_dir": str(run_dir),
     }

@@ -28,6 +28,7 @@ from dem.liggghts.poses import column_entanglement, fit_poses
 from postprocess.collapse import load_collapse
 from postprocess.vtk import read_frame
 from postprocess.figures import pyplot, save_png
+from postprocess.reports import run_cost_seconds
 
 
 def template(run_dir: Path) -> np.ndarray:
@@ -82,8 +83,8 @@ def preparations(spec: CampaignSpec, root: Path, out: Path) -> pd.DataFrame:
             "height_ratio": res.get("height_ratio"), "aspect_ratio": res.get("aspect_ratio"),
             "height_ok": res.get("height_ok"), "phi_f": res["phi_f"], "N_mean_dem": res["N_mean_dem"],
             "surface_share": surface_share(d / "column.vtu", cs, res["column_height"]),
-            "t_shaken": res.get("t_shaken"), "sim_seconds": res["sim_seconds"], "wall_seconds": res["wall_seconds"],
-            "core_s_per_sim_s": res["wall_seconds"] / res["sim_seconds"], "run_dir": str(d),
+            "t_shaken": res.get("t_shaken"), "sim_seconds": res["sim_seconds"], "wall_seconds": run_cost_seconds(res),
+            "core_s_per_sim_s": run_cost_seconds(res) / res["sim_seconds"], "run_dir": str(d),
         })
     table = pd.DataFrame(rows)
     io.write_csv(out / "preparations.csv", table)
@@ -176,8 +177,8 @@ def collapses(spec: CampaignSpec, root: Path, out: Path, n_every: int = 1) -> pd
             rec[f"tau_lo_{name}"], rec[f"tau_hi_{name}"] = (ft["tau_ci"] or [None, None])
         rec["max_phase_minus_mean"] = float(np.max(np.abs(h.h_phase_over_h0 - h.h_over_h0)))
         rec["h_end_phase"] = float(h.h_phase_over_h0.iloc[-1])
-        rec["wall_seconds"] = res.get("wall_seconds")
-        rec["core_s_per_sim_s"] = res.get("wall_seconds", float("nan")) / res["sim_seconds"]
+        rec["wall_seconds"] = run_cost_seconds(res)  # every attempt of a resumed run
+        rec["core_s_per_sim_s"] = rec["wall_seconds"] / res["sim_seconds"]
         rows.append(rec)
         cs = spec.column(row["lw"], row["replica"])
         tm = io.read_json(d / "timing.json")

@@ -35,6 +35,7 @@ from dem.campaign import CampaignSpec, campaign_status
 from postprocess.fits import welch_difference
 from postprocess.reports import collapse_table, shape_table
 from postprocess.figures import pyplot, save_png
+from postprocess.reports import run_cost_seconds
 
 MEASURES = ("t50", "tau_fit", "beta", "floor", "h_end_over_h0")
 
@@ -61,7 +62,7 @@ def preparation_rows(spec: CampaignSpec, root: Path) -> list[dict]:
             "column_height_mm": 1e3 * res["column_height"], "target_mm": 1e3 * res["column_height_target"],
             "aspect_ratio": res.get("aspect_ratio"), "phi_f": res["phi_f"], "N_mean_dem": res["N_mean_dem"],
             "surface_share": surface_share(d / "column.vtu", cs, res["column_height"]),
-            "sim_seconds": res["sim_seconds"], "wall_seconds": res["wall_seconds"],
+            "sim_seconds": res["sim_seconds"], "wall_seconds": run_cost_seconds(res),
         })
     return rows
 

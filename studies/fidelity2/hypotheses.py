@@ -30,6 +30,7 @@ from dem import io
 from dem.campaign import CampaignSpec, campaign_status
 from postprocess.collapse import collapse_fit, collapse_series
 from postprocess.figures import pyplot, save_png
+from postprocess.reports import run_cost_seconds
 
 SERIES = "h_phase_over_h0"
 TIMES = (1.0, 3.0, 10.0)  # s of vibration at which h/h0 is tabled
@@ -77,7 +78,7 @@ def pairs(base: CampaignSpec, hyps: list[CampaignSpec], root: Path) -> pd.DataFr
             ref = measures(collapse_series(b), io.read_json(b / "result.json")["f"], t_rec)
             row = {"hypothesis": hyp.name, "setting": ", ".join(f"{k}={v}" for k, v in res["collapse_set"].items()),
                    "replica": rep, "gamma": g, "f": res["f"], "stopped_early": res["stopped_early"],
-                   "wall_seconds": res["wall_seconds"], "core_s_per_sim_s": res["wall_seconds"] / res["sim_seconds"],
+                   "wall_seconds": run_cost_seconds(res), "core_s_per_sim_s": run_cost_seconds(res) / res["sim_seconds"],
                    "run_dir": str(d), "base_run_dir": str(b)}
             row.update(own)
             row.update({f"base_{k}": v for k, v in ref.items()})
