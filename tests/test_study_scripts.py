@@ -73,3 +73,18 @@ def test_the_shape_comparison_given_no_report_says_so_in_one_line(tmp_path):
     assert out.returncode == 2, out.stderr
     assert out.stderr == "dem_compare.py: error: report nowhere: no collapses.csv (write it with `dem campaign report`)\n"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_thickness_power_law_recovers_a_known_exponent():
+    power_law = load("studies/fidelity2/thickness.py").power_law
+    rng = np.random.default_rng(4)
+    n = np.repeat([4.4, 8.4, 16.2], 4)
+    t = 0.3 * n ** 1.25 * np.exp(rng.normal(0.0, 0.05, n.size))
+    fit = power_law(n, t)
+    assert fit["points"] == 12 and fit["k_lo"] < 1.25 < fit["k_hi"] and fit["k_hi"] - fit["k_lo"] < 0.2
+    assert abs(fit["c"] - 0.3) < 0.05
+    exact = power_law(n, 2.0 * n ** -0.5)
+    assert math.isclose(exact["k"], -0.5, abs_tol=1e-12) and math.isclose(exact["c"], 2.0, rel_tol=1e-12)
+    assert math.isnan(power_law([5.0, 5.0, 5.0], [1.0, 2.0, 3.0])["k"])  # one <N>: no exponent
+    assert math.isnan(power_law([4.0, 8.0], [1.0, 2.0])["k"])  # two points: no interval
+    assert power_law([4.0, 8.0, 16.0, -1.0, np.nan], [1.0, 2.0, 4.0, 1.0, 1.0])["points"] == 3

@@ -1,0 +1,149 @@
+"""Fidelity study II, item 4: the wire thickness D/w. How the time to half height scales with the
+entanglement count across wires, and whether the Gamma dependence changes.
+
+Usage: python studies/fidelity2/thickness.py SPEC.toml SPEC.toml [...] [--root STORE] [--t-record S] --out DIR
+
+Each spec is item 1's protocol at one wire thickness (its own preparations); every collapse is
+refitted on the phase-sampled series cut to a common record (``--t-record`` s of vibration, by
+default the shortest record any spec asks for), at the Gammas that every spec has.
+
+Writes into DIR:
+- thickness_collapses.csv: every collapse on the common window, with its wire's D/w and its own
+  fill's <N> (the DEM poses after the preparation);
+- thickness.csv: per wire and Gamma, the fills, <N>, t50, tau, beta and the floor (mean and sd);
+  and per wire, Delta' (free intercept) from t50 with its 95 % interval (``columns.activation``);
+- thickness_fit.csv: per Gamma, the power law t50 = c <N>^k fitted over every fill of every wire
+  (least squares in logs), k with its 95 % interval; censored t50 are left out and counted;
+- thickness.png: t50 against <N> (log-log) per Gamma with the fits, and Delta' against D/w.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from columns import activation, collapses, common_record
+from scipy import stats
+
+from dem import io
+from dem.campaign import CampaignSpec
+from postprocess.figures import pyplot, save_png
+
+MEASURES = ("N_mean_dem", "t50", "tau_fit", "beta", "floor")
+
+
+def power_law(n, t, level: float = 0.95) -> dict:
+    """Least squares of ln t = ln c + k ln n: ``k`` with its interval at ``level`` (Student t on the
+    slope's standard error; NaN with fewer than 3 points or one n), ``c`` and the points used."""
+    n, t = np.asarray(n, float), np.asarray(t, float)
+    ok = np.isfinite(n) & np.isfinite(t) & (n > 0) & (t > 0)
+    n, t = n[ok], t[ok]
+    if len(n) < 3 or np.ptp(n) == 0:
+        return {"points": int(len(n)), "k": np.nan, "k_lo": np.nan, "k_hi": np.nan, "c": np.nan}
+    fit = stats.linregress(np.log(n), np.log(t))
+    half = stats.t.ppf(0.5 + level / 2, len(n) - 2) * fit.stderr
+    return {"points": int(len(n)), "k": float(fit.slope), "k_lo": float(fit.slope - half),
+            "k_hi": float(fit.slope + half), "c": float(np.exp(fit.intercept))}
+
+
+def wire_table(tidy: pd.DataFrame) -> pd.DataFrame:
+    """Per wire (column) and Gamma: fills, censored t50, and each measure's mean and sd over the
+    fills (t50: the uncensored ones)."""
+    rows = []
+    for (name, g), at in tidy.groupby(["column", "gamma"], sort=False):
+        row = {"column": name, "d_over_w": float(at.d_over_w.iloc[0]), "gamma": g, "fills": len(at),
+               "t50_censored": int(at.t50_censored.sum())}
+        for m in MEASURES:
+            v = (at[~at.t50_censored][m] if m == "t50" else at[m]).dropna().astype(float)
+            row[f"{m}_mean"] = float(v.mean()) if len(v) else np.nan
+            row[f"{m}_sd"] = float(v.std(ddof=1)) if len(v) > 1 else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def figure(tidy: pd.DataFrame, fits: pd.DataFrame, act: pd.DataFrame, t_record: float, out: Path) -> None:
+    plt = pyplot()
+    gammas = sorted(set(tidy.gamma))
+    fig, axes = plt.subplots(1, len(gammas) + 1, figsize=(3.4 * (len(gammas) + 1), 3.3))
+    names = list(dict.fromkeys(tidy.column))
+    colours = {name: f"C{i}" for i, name in enumerate(names)}
+    for ax, g in zip(axes, gammas):
+        at = tidy[tidy.gamma == g]
+        for name, col in at.groupby("column", sort=False):
+            done, cens = col[~col.t50_censored], col[col.t50_censored]
+            label = f"D/w = 1/{1 / col.d_over_w.iloc[0]:.0f}"
+            ax.plot(done.N_mean_dem, done.t50, "o", color=colours[name], label=label)
+            if len(cens):
+                ax.plot(cens.N_mean_dem, cens.t50, "^", mfc="none", color=colours[name], label=f"{label}, > record")
+        fit = fits[fits.gamma == g].iloc[0]
+        if np.isfinite(fit.k):
+            n = np.geomspace(at.N_mean_dem.min() * 0.9, at.N_mean_dem.max() * 1.1, 20)
+            ax.plot(n, fit.c * n ** fit.k, "-", color="0.5", lw=0.8,
+                    label=f"t50 ∝ ⟨N⟩^k, k = {fit.k:.2f} [{fit.k_lo:.2f}, {fit.k_hi:.2f}]")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"Γ = {g:g}", fontsize=9)
+        ax.set_xlabel("⟨N⟩ after the preparation (DEM poses)")
+        ax.legend(frameon=False, fontsize=5.5)
+    axes[0].set_ylabel(f"t50 / s (phase-sampled, first {t_record:g} s)")
+    ax = axes[-1]
+    for _, r in act.iterrows():
+        ax.errorbar([r.d_over_w], [r.slope_t50], yerr=[[r.slope_t50 - r.slope_t50_lo], [r.slope_t50_hi - r.slope_t50]],
+                    fmt="o", color=colours[r.column], capsize=3)
+    ax.axhline(0, color="0.6", lw=0.6)
+    ax.set_xlabel("D/w")
+    ax.set_ylabel("Δ′ from t50 (95 % interval)")
+    ax.set_title("Γ dependence", fontsize=9)
+    fig.tight_layout()
+    save_png(fig, out / "thickness.png", dpi=130)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("specs", nargs="+")
+    ap.add_argument("--root", default=None)
+    ap.add_argument("--t-record", type=float, default=None, help="common record, s of vibration")
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    specs = [CampaignSpec.from_toml(p) for p in args.specs]
+    if len(specs) < 2:
+        ap.error("give at least two specs (wires)")
+    if len({s.f for s in specs}) != 1:
+        ap.error(f"the specs must share f, got {sorted({s.f for s in specs})} Hz")
+    if args.t_record is not None and not (np.isfinite(args.t_record) and args.t_record > 0):
+        ap.error(f"argument --t-record: must be a number > 0 s, got {args.t_record:g}")
+    root = specs[0].root(args.root)
+    out = io.ensure_writable_dir(args.out, option="--out")
+    t_record = args.t_record or min(common_record(s) for s in specs)
+    parts = []
+    for s in specs:
+        tidy = collapses(s, root, t_record)
+        if tidy.empty:
+            print(json.dumps({"note": f"{s.name} has no finished collapses yet"}))
+            return 0
+        lw, shape = s.particles()[0]
+        parts.append(tidy.assign(d_over_w=s.column(lw, 0, shape).d_over_w))
+    gammas = set.intersection(*(set(p.gamma) for p in parts))
+    tidy = pd.concat(parts, ignore_index=True)
+    tidy = tidy[tidy.gamma.isin(gammas)].reset_index(drop=True)
+    io.write_csv(out / "thickness_collapses.csv", tidy.drop(columns=["run_dir"]))
+    act = activation(tidy, specs[0].f)
+    act["d_over_w"] = [float(tidy[tidy.column == c].d_over_w.iloc[0]) for c in act.column]
+    table = wire_table(tidy).merge(act[["column", "slope_t50", "slope_t50_lo", "slope_t50_hi"]], on="column")
+    io.write_csv(out / "thickness.csv", table)
+    fits = pd.DataFrame([{"gamma": g, "censored_left_out": int(at.t50_censored.sum()),
+                          **power_law(at[~at.t50_censored].N_mean_dem, at[~at.t50_censored].t50)}
+                         for g, at in tidy.groupby("gamma")])
+    io.write_csv(out / "thickness_fit.csv", fits)
+    figure(tidy, fits, act, t_record, out)
+    print(json.dumps({"collapses": len(tidy), "gammas": sorted(gammas), "t_record": t_record, "out": str(out)}))
+    return 0
+
+
+if __name__ == "__main__":
+    from dem.cli_args import run_guarded
+
+    sys.exit(run_guarded(main, Path(__file__).name))
