@@ -33,7 +33,8 @@ def collapse_table(runs, campaign: str, t_record: float | None = None):
     The fit is recomputed from each run's ``h.csv`` with the current code (t
     from the start of the vibration), so a report never mixes fit versions.
     ``t50_censored``: the column had not fallen to half height by the end of
-    its record (``t50`` is then that record's length, a lower bound).
+    its record (``t50`` is then that record's length, a lower bound). ``t50`` is read from the
+    fitted curve; ``t50_data`` is the data's first crossing of 0.5.
     """
     import pandas as pd
 
@@ -50,6 +51,7 @@ def collapse_table(runs, campaign: str, t_record: float | None = None):
             "tau": fit["tau"], "tau_fit": fit["tau_fit"], "tau_censored": fit["tau_censored"],
             "tau_lower_bound": fit["tau_lower_bound"], "beta": fit["beta"], "floor": fit["floor"],
             "model": fit["model"], "t50": fit["t_record"] if censored else fit["t50"], "t50_censored": censored,
+            "t50_data": math.nan if censored else fit["t50_data"],
             "collapsed": fit["collapsed"], "phi_f": res["phi_f"],
             "bodies": res["bodies"], "lost_bodies": res["lost_bodies"], "N_mean_dem": res["N_mean_dem"],
             "h0": res["h0"], "h_end": float(h.h_phase_over_h0.iloc[-1]) * res["h0"], "sim_seconds": res["sim_seconds"],

@@ -13,7 +13,8 @@ Writes into DIR:
 - thickness.csv: per wire and Gamma, the fills, <N>, t50, tau, beta and the floor (mean and sd);
   and per wire, Delta' (free intercept) from t50 with its 95 % interval (``columns.activation``);
 - thickness_fit.csv: per Gamma, the power law t50 = c <N>^k fitted over every fill of every wire
-  (least squares in logs), k with its 95 % interval; censored t50 are left out and counted;
+  (least squares in logs), k with its 95 % interval; censored t50 are left out and counted; the
+  same for the data's first crossing of 0.5 (``k_data``...);
 - thickness.png: t50 against <N> (log-log) per Gamma with the fits, and Delta' against D/w.
 """
 from __future__ import annotations
@@ -32,7 +33,7 @@ from dem import io
 from dem.campaign import CampaignSpec
 from postprocess.figures import pyplot, save_png
 
-MEASURES = ("N_mean_dem", "t50", "tau_fit", "beta", "floor")
+MEASURES = ("N_mean_dem", "t50", "t50_data", "tau_fit", "beta", "floor")
 
 
 def power_law(n, t, level: float = 0.95) -> dict:
@@ -57,7 +58,7 @@ def wire_table(tidy: pd.DataFrame) -> pd.DataFrame:
         row = {"column": name, "d_over_w": float(at.d_over_w.iloc[0]), "gamma": g, "fills": len(at),
                "t50_censored": int(at.t50_censored.sum())}
         for m in MEASURES:
-            v = (at[~at.t50_censored][m] if m == "t50" else at[m]).dropna().astype(float)
+            v = (at[~at.t50_censored][m] if m.startswith("t50") else at[m]).dropna().astype(float)
             row[f"{m}_mean"] = float(v.mean()) if len(v) else np.nan
             row[f"{m}_sd"] = float(v.std(ddof=1)) if len(v) > 1 else np.nan
         rows.append(row)
@@ -134,9 +135,13 @@ def main(argv=None) -> int:
     act["d_over_w"] = [float(tidy[tidy.column == c].d_over_w.iloc[0]) for c in act.column]
     table = wire_table(tidy).merge(act[["column", "slope_t50", "slope_t50_lo", "slope_t50_hi"]], on="column")
     io.write_csv(out / "thickness.csv", table)
-    fits = pd.DataFrame([{"gamma": g, "censored_left_out": int(at.t50_censored.sum()),
-                          **power_law(at[~at.t50_censored].N_mean_dem, at[~at.t50_censored].t50)}
-                         for g, at in tidy.groupby("gamma")])
+    fits = []
+    for g, at in tidy.groupby("gamma"):
+        done = at[~at.t50_censored]
+        data = {f"{k}_data": v for k, v in power_law(done.N_mean_dem, done.t50_data).items()}
+        fits.append({"gamma": g, "censored_left_out": int(at.t50_censored.sum()),
+                     **power_law(done.N_mean_dem, done.t50), **data})
+    fits = pd.DataFrame(fits)
     io.write_csv(out / "thickness_fit.csv", fits)
     figure(tidy, fits, act, t_record, out)
     print(json.dumps({"collapses": len(tidy), "gammas": sorted(gammas), "t_record": t_record, "out": str(out)}))
