@@ -67,6 +67,8 @@ def wire_table(tidy: pd.DataFrame) -> pd.DataFrame:
 
 def figure(tidy: pd.DataFrame, fits: pd.DataFrame, act: pd.DataFrame, t_record: float, out: Path) -> None:
     plt = pyplot()
+    from matplotlib import ticker
+
     gammas = sorted(set(tidy.gamma))
     fig, axes = plt.subplots(1, len(gammas) + 1, figsize=(3.4 * (len(gammas) + 1), 3.3))
     names = list(dict.fromkeys(tidy.column))
@@ -86,6 +88,9 @@ def figure(tidy: pd.DataFrame, fits: pd.DataFrame, act: pd.DataFrame, t_record: 
                     label=f"t50 ∝ ⟨N⟩^k, k = {fit.k:.2f} [{fit.k_lo:.2f}, {fit.k_hi:.2f}]")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):  # plain numbers on the log axes
+            axis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}" if f"{v:g}"[0] in "2468" else ""))
         ax.set_title(f"Γ = {g:g}", fontsize=9)
         ax.set_xlabel("⟨N⟩ after the preparation (DEM poses)")
         ax.legend(frameon=False, fontsize=5.5)
