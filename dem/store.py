@@ -238,12 +238,9 @@ class RunDir:
         the attempts' history first; the previous failure is there already."""
         left = read_record(self.path / RUNNING)
         if left is not None:
-            extra = {k: left.get(k) for k in ("host", "pid", "since", "beat")}
-            try:  # at least this long: from its start to its last heartbeat
-                extra["seconds"] = max(0.0, float(left["beat"]) - float(left["since"]))
-            except (KeyError, TypeError, ValueError):
-                pass
-            self._attempt("vanished", None, extra)
+            since, seconds = self._left_timing()
+            self._attempt("vanished", None, {k: left.get(k) for k in ("host", "pid", "since", "beat")},
+                          since=since, seconds=seconds)
         (self.path / FAILED).unlink(missing_ok=True)
         return self._write_running(since)
 
@@ -254,28 +251,43 @@ class RunDir:
                                             "beat": now})
         return since
 
-    def mark_failed(self, error, since: float | None = None) -> str | None:
+    def _left_timing(self) -> tuple[float | None, float | None]:
+        """(start, seconds) of the attempt whose ``running.json`` is here: from its start to its
+        last heartbeat, at least as long as it ran; (None, None) without a readable record."""
+        left = read_record(self.path / RUNNING)
+        try:
+            since = float(left["since"])
+            return since, max(0.0, float(left["beat"]) - since)
+        except (KeyError, TypeError, ValueError):
+            return None, None
+
+    def mark_failed(self, error, since: float | None = None, seconds: float | None = None) -> str | None:
         """``failed.json``: the error (an exception, with its type, traceback and, when it has
         them, the step that raised and the exit code or signal; or a message).  Returns its
         one-line message; a run directory that could not be made records nothing.  ``since``:
-        when the attempt started (time.time()), for its wall seconds in the history."""
+        when the attempt started (time.time()), for its wall seconds in the history (or
+        ``seconds`` themselves)."""
         message = error_message(error)
         record = failure_record(error)
         if self.path.is_dir():
             io.write_json(self.path / FAILED, {**record, "at": time.time(), "host": socket.gethostname()})
-            self._attempt("failed", error, since=since)
+            self._attempt("failed", error, since=since, seconds=seconds)
         return message
 
-    def mark_done(self, since: float | None = None) -> None:
+    def mark_done(self, since: float | None = None, seconds: float | None = None) -> None:
         """A run that succeeded has no failed record."""
         if self.path.is_dir():
             (self.path / FAILED).unlink(missing_ok=True)
-            self._attempt("done", None, since=since)
+            self._attempt("done", None, since=since, seconds=seconds)
 
-    def _attempt(self, outcome: str, error, extra: dict | None = None, since: float | None = None) -> None:
-        """One line of the history; with ``since``, the attempt's start and its wall ``seconds``."""
+    def _attempt(self, outcome: str, error, extra: dict | None = None, since: float | None = None,
+                 seconds: float | None = None) -> None:
+        """One line of the history, with the attempt's start ``since`` and its wall ``seconds``
+        (by default from ``since`` to now) when they are known."""
         now = time.time()
-        timing = {} if since is None else {"since": since, "seconds": max(0.0, now - since)}
+        if seconds is None and since is not None:
+            seconds = max(0.0, now - since)
+        timing = {k: v for k, v in (("since", since), ("seconds", seconds)) if v is not None}
         line = {"outcome": outcome, "at": now, "host": socket.gethostname(), "pid": os.getpid(),
                 **(failure_record(error) if error is not None else {}), **timing, **(extra or {})}
         line.pop("traceback", None)  # failed.json keeps it; the history keeps the one-line reasons
@@ -299,13 +311,19 @@ class RunDir:
         return out
 
     def attempts_seconds(self) -> float | None:
-        """The wall seconds of every attempt in the history (None if one of them has no timing:
-        it was recorded by a version before attempts were timed)."""
+        """The wall seconds of the attempts since the history's last ``done`` (a finished run
+        whose result was later set aside is recomputed from scratch: its time is not this
+        result's).  None if one of them has no timing: recorded by a version before attempts
+        were timed, or a dead owner's unreadable ``running.json``."""
         total = 0.0
         for rec in self.attempts():
+            if rec.get("outcome") == "done":
+                total = 0.0
+                continue
             seconds = rec.get("seconds")
-            if not isinstance(seconds, (int, float)) or isinstance(seconds, bool):
-                return None
+            if total is None or not isinstance(seconds, (int, float)) or isinstance(seconds, bool):
+                total = None
+                continue
             total += float(seconds)
         return total
 
@@ -315,13 +333,17 @@ class RunDir:
         Never raises: a record that cannot be written (a full disk) leaves the message, which
         the caller reports.  Returns the error's one-line message."""
         message = error_message(error)
+        seconds = None
+        if since is None:  # a lost worker's attempt: timed by its running.json; none: nothing ran
+            since, seconds = self._left_timing() if running else (None, None)
+            seconds = 0.0 if seconds is None else seconds
         try:
             if running and self.path.is_dir():
                 (self.path / RUNNING).unlink(missing_ok=True)
             if error is None:
-                self.mark_done(since)
+                self.mark_done(since, seconds)
             else:
-                self.mark_failed(error, since)
+                self.mark_failed(error, since, seconds)
         except OSError as exc:
             message = f"{message or 'done'} (and its record could not be written: {exc})"
         return message

@@ -23,12 +23,15 @@ def save_png(fig, path, dpi: int = 120) -> Path:
     """Write ``fig`` to ``path`` as a PNG and close it.
 
     The file is written under a temporary name and renamed into place, and without matplotlib's
-    version stamp, so the same figure gives the same bytes. The folder is made if need be.
+    version stamp, so the same figure gives the same bytes. The folder is made if need be; the
+    figure is closed also when the write fails.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    io.write_with(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None}))
-    pyplot().close(fig)
+    try:
+        io.write_with(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None}))
+    finally:
+        pyplot().close(fig)
     return path
 
 

@@ -229,9 +229,10 @@ def write_study(out, campaigns: list[dict]) -> Path:
             g = tidy[tidy.lw == r.lw]
             prep_wall = camp["prep_wall"].get(r.lw, [])
             rows.append({"campaign": camp["name"], "settings": camp["settings"], **r.to_dict(),
-                         "prep_core_s": float(pd.Series(prep_wall, dtype=float).mean()) if prep_wall else np.nan,
-                         "collapse_core_s": float(g.wall_seconds.mean()),
-                         "core_s_per_sim_s": float((g.wall_seconds / g.sim_seconds).mean())})
+                         # NaN when a run's cost is not known (a resumed run of an older version)
+                         "prep_core_s": float(pd.Series(prep_wall, dtype=float).mean(skipna=False)) if prep_wall else np.nan,
+                         "collapse_core_s": float(g.wall_seconds.mean(skipna=False)),
+                         "core_s_per_sim_s": float((g.wall_seconds / g.sim_seconds).mean(skipna=False))})
     if not tidies:
         raise InputError(f"no finished collapses in any of {', '.join(missing)} (run them first)")
     tidy = pd.concat(tidies, ignore_index=True)

@@ -29,4 +29,4 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
         save_png(fig, path, dpi=-5)
     assert path.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["f.png"]
-    pyplot().close(fig)
+    assert pyplot().get_fignums() == []  # closed all the same

@@ -104,16 +104,36 @@ def test_every_attempt_is_timed_and_the_history_sums_them(tmp_path):
     assert run.run(lambda: time.sleep(0.1) or (_ for _ in ()).throw(ValueError("bad")))[0] == "failed"
     now = time.time()  # a process that died: from its start to its last heartbeat
     io.write_json(run.path / "running.json", {"host": "h", "pid": 1, "since": now - 30.0, "beat": now - 5.0})
-    assert run.run(lambda: None) == ("done", None)
+    assert run.run(lambda: (_ for _ in ()).throw(OSError("disk full")))[0] == "failed"
     history = run.attempts()
-    assert [a["outcome"] for a in history] == ["interrupted", "failed", "vanished", "done"]
+    assert [a["outcome"] for a in history] == ["interrupted", "failed", "vanished", "failed"]
     seconds = [a["seconds"] for a in history]
     assert seconds[0] >= 0.2 and seconds[1] >= 0.1 and seconds[2] == pytest.approx(25.0) and seconds[3] >= 0
     assert all(a["at"] - a["since"] == pytest.approx(a["seconds"]) for a in history if a["outcome"] != "vanished")
     assert run.attempts_seconds() == pytest.approx(sum(seconds))
+    assert run.run(lambda: None) == ("done", None)
+    assert run.attempts()[-1]["outcome"] == "done" and run.attempts()[-1]["seconds"] >= 0
+    assert run.attempts_seconds() == 0.0  # the run is done: nothing before counts for a later redo
     with open(run.path / "attempts.jsonl", "a") as fh:  # a line of a version before attempts were timed
         fh.write(json.dumps({"outcome": "interrupted", "at": now}) + "\n")
     assert run.attempts_seconds() is None
+
+
+def test_a_recomputed_run_costs_only_the_attempts_after_its_last_finish(tmp_path):
+    """A finished run whose result was set aside is redone from scratch: the time before its
+    last ``done`` is not the new result's.  A worker lost without a trace (KilledWorker) is
+    timed by the running.json it left; a failure before the run could start costs nothing."""
+    run = RunDir.init(tmp_path, "r", {})
+    assert run.run(lambda: time.sleep(0.2)) == ("done", None)
+    run.set_aside_result()
+    assert run.attempts_seconds() == 0.0
+    now = time.time()
+    io.write_json(run.path / "running.json", {"host": "h", "pid": 1, "since": now - 90.0, "beat": now - 30.0})
+    assert run.end("KilledWorker: the worker died", running=True) == "KilledWorker: the worker died"
+    assert run.attempts()[-1]["outcome"] == "failed" and run.attempts()[-1]["seconds"] == pytest.approx(60.0)
+    run.end(ValueError("bad params.json"), running=False)  # before the run could start
+    assert run.attempts()[-1]["seconds"] == 0.0
+    assert run.attempts_seconds() == pytest.approx(60.0)
 
 
 def test_a_run_cost_counts_every_attempt_when_it_is_known():

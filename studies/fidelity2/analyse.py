@@ -26,9 +26,9 @@ from dem import io
 from dem.campaign import CampaignSpec, campaign_status
 from dem.liggghts.poses import column_entanglement, fit_poses
 from postprocess.collapse import load_collapse
-from postprocess.vtk import read_frame
 from postprocess.figures import pyplot, save_png
 from postprocess.reports import run_cost_seconds
+from postprocess.vtk import read_frame
 
 
 def template(run_dir: Path) -> np.ndarray:

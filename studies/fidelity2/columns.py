@@ -32,10 +32,9 @@ from analyse import surface_share
 
 from dem import io
 from dem.campaign import CampaignSpec, campaign_status
-from postprocess.fits import welch_difference
-from postprocess.reports import collapse_table, shape_table
 from postprocess.figures import pyplot, save_png
-from postprocess.reports import run_cost_seconds
+from postprocess.fits import welch_difference
+from postprocess.reports import collapse_table, run_cost_seconds, shape_table
 
 MEASURES = ("t50", "tau_fit", "beta", "floor", "h_end_over_h0")
 

@@ -133,6 +133,8 @@ def main(argv=None) -> int:
         lw, shape = s.particles()[0]
         parts.append(tidy.assign(d_over_w=s.column(lw, 0, shape).d_over_w))
     gammas = set.intersection(*(set(p.gamma) for p in parts))
+    if not gammas:
+        ap.error("the specs' finished collapses share no Gamma")
     tidy = pd.concat(parts, ignore_index=True)
     tidy = tidy[tidy.gamma.isin(gammas)].reset_index(drop=True)
     io.write_csv(out / "thickness_collapses.csv", tidy.drop(columns=["run_dir"]))

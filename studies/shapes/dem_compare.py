@@ -27,8 +27,8 @@ import pandas as pd
 
 from dem import io
 from dem.errors import InputError
-from postprocess.fits import welch_difference
 from postprocess.figures import pyplot, save_png
+from postprocess.fits import welch_difference
 
 
 def family(label: str) -> str:
