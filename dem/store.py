@@ -238,7 +238,7 @@ class RunDir:
         the attempts' history first; the previous failure is there already."""
         left = read_record(self.path / RUNNING)
         if left is not None:
-            since, seconds = self._left_timing()
+            since, seconds = self._timing_of(left)
             self._attempt("vanished", None, {k: left.get(k) for k in ("host", "pid", "since", "beat")},
                           since=since, seconds=seconds)
         (self.path / FAILED).unlink(missing_ok=True)
@@ -251,10 +251,10 @@ class RunDir:
                                             "beat": now})
         return since
 
-    def _left_timing(self) -> tuple[float | None, float | None]:
-        """(start, seconds) of the attempt whose ``running.json`` is here: from its start to its
-        last heartbeat, at least as long as it ran; (None, None) without a readable record."""
-        left = read_record(self.path / RUNNING)
+    @staticmethod
+    def _timing_of(left: dict | None) -> tuple[float | None, float | None]:
+        """(start, seconds) of the attempt whose ``running.json`` record is ``left``: from its start
+        to its last heartbeat, at least as long as it ran; (None, None) without a readable record."""
         try:
             since = float(left["since"])
             return since, max(0.0, float(left["beat"]) - since)
@@ -335,7 +335,7 @@ class RunDir:
         message = error_message(error)
         seconds = None
         if since is None:  # a lost worker's attempt: timed by its running.json; none: nothing ran
-            since, seconds = self._left_timing() if running else (None, None)
+            since, seconds = self._timing_of(read_record(self.path / RUNNING)) if running else (None, None)
             seconds = 0.0 if seconds is None else seconds
         try:
             if running and self.path.is_dir():

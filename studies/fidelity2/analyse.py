@@ -76,6 +76,7 @@ def preparations(spec: CampaignSpec, root: Path, out: Path) -> pd.DataFrame:
         vib0 = res["vib_start_steps"][0] if res.get("vib_start_steps") else 0
         N_t = [(t, mean_entanglement(p, cs.shape, tmpl)) for t, p in frame_times(d, "prep_frames/p_*.vtu", vib0, cs.dt)]
         series[(row["lw"], row["replica"])] = (s, N_t)
+        cost = run_cost_seconds(res)  # every attempt of a resumed preparation
         rows.append({
             "lw": row["lw"], "replica": row["replica"], "seed": cs.seed, "bodies": res["bodies"],
             "pour_count": res.get("bodies_inserted"), "topups": res.get("topups"),
@@ -83,8 +84,8 @@ def preparations(spec: CampaignSpec, root: Path, out: Path) -> pd.DataFrame:
             "height_ratio": res.get("height_ratio"), "aspect_ratio": res.get("aspect_ratio"),
             "height_ok": res.get("height_ok"), "phi_f": res["phi_f"], "N_mean_dem": res["N_mean_dem"],
             "surface_share": surface_share(d / "column.vtu", cs, res["column_height"]),
-            "t_shaken": res.get("t_shaken"), "sim_seconds": res["sim_seconds"], "wall_seconds": run_cost_seconds(res),
-            "core_s_per_sim_s": run_cost_seconds(res) / res["sim_seconds"], "run_dir": str(d),
+            "t_shaken": res.get("t_shaken"), "sim_seconds": res["sim_seconds"], "wall_seconds": cost,
+            "core_s_per_sim_s": cost / res["sim_seconds"], "run_dir": str(d),
         })
     table = pd.DataFrame(rows)
     io.write_csv(out / "preparations.csv", table)

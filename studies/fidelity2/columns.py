@@ -77,6 +77,17 @@ def collapses(spec: CampaignSpec, root: Path, t_record: float) -> pd.DataFrame:
     return tidy.rename(columns={"campaign": "column"})
 
 
+def fill_stats(rows: pd.DataFrame, measures=MEASURES) -> dict:
+    """``{measure}_mean`` and ``{measure}_sd`` over the fills in ``rows`` (the t50s: the
+    uncensored fills only)."""
+    out = {}
+    for m in measures:
+        v = (rows[~rows.t50_censored][m] if m.startswith("t50") else rows[m]).dropna().astype(float)
+        out[f"{m}_mean"] = float(v.mean()) if len(v) else np.nan
+        out[f"{m}_sd"] = float(v.std(ddof=1)) if len(v) > 1 else np.nan
+    return out
+
+
 def summary(tidy: pd.DataFrame, big: str, small: str) -> pd.DataFrame:
     """Per Gamma of the big column, each column's mean and sd over its fills of each measure
     (t50: the uncensored runs only, and how many are censored), and the big column minus the small
@@ -89,11 +100,7 @@ def summary(tidy: pd.DataFrame, big: str, small: str) -> pd.DataFrame:
             col = at[at.column == name]
             row[f"{name}_fills"] = len(col)
             row[f"{name}_t50_censored"] = int(col.t50_censored.sum())
-            for m in MEASURES:
-                v = col[~col.t50_censored][m] if m == "t50" else col[m]
-                v = v.dropna().astype(float)
-                row[f"{name}_{m}_mean"] = float(v.mean()) if len(v) else np.nan
-                row[f"{name}_{m}_sd"] = float(v.std(ddof=1)) if len(v) > 1 else np.nan
+            row.update({f"{name}_{k}": v for k, v in fill_stats(col).items()})
         for m in MEASURES:
             a = at[(at.column == big) & ~(at.t50_censored if m == "t50" else False)][m].dropna().astype(float)
             b = at[(at.column == small) & ~(at.t50_censored if m == "t50" else False)][m].dropna().astype(float)

@@ -76,9 +76,10 @@ def pairs(base: CampaignSpec, hyps: list[CampaignSpec], root: Path) -> pd.DataFr
             t_rec = float(h.t.max())
             own = measures(h, res["f"], t_rec)
             ref = measures(collapse_series(b), io.read_json(b / "result.json")["f"], t_rec)
+            cost = run_cost_seconds(res)
             row = {"hypothesis": hyp.name, "setting": ", ".join(f"{k}={v}" for k, v in res["collapse_set"].items()),
                    "replica": rep, "gamma": g, "f": res["f"], "stopped_early": res["stopped_early"],
-                   "wall_seconds": run_cost_seconds(res), "core_s_per_sim_s": run_cost_seconds(res) / res["sim_seconds"],
+                   "wall_seconds": cost, "core_s_per_sim_s": cost / res["sim_seconds"],
                    "run_dir": str(d), "base_run_dir": str(b)}
             row.update(own)
             row.update({f"base_{k}": v for k, v in ref.items()})

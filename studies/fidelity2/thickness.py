@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from columns import activation, collapses, common_record
+from columns import activation, collapses, common_record, fill_stats
 from scipy import stats
 
 from dem import io
@@ -55,13 +55,8 @@ def wire_table(tidy: pd.DataFrame) -> pd.DataFrame:
     fills (t50: the uncensored ones)."""
     rows = []
     for (name, g), at in tidy.groupby(["column", "gamma"], sort=False):
-        row = {"column": name, "d_over_w": float(at.d_over_w.iloc[0]), "gamma": g, "fills": len(at),
-               "t50_censored": int(at.t50_censored.sum())}
-        for m in MEASURES:
-            v = (at[~at.t50_censored][m] if m.startswith("t50") else at[m]).dropna().astype(float)
-            row[f"{m}_mean"] = float(v.mean()) if len(v) else np.nan
-            row[f"{m}_sd"] = float(v.std(ddof=1)) if len(v) > 1 else np.nan
-        rows.append(row)
+        rows.append({"column": name, "d_over_w": float(at.d_over_w.iloc[0]), "gamma": g, "fills": len(at),
+                     "t50_censored": int(at.t50_censored.sum()), **fill_stats(at, MEASURES)})
     return pd.DataFrame(rows)
 
 
