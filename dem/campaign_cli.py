@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import re
 import sys
@@ -127,10 +128,14 @@ def run(args) -> int:
         # a worker that dies under a run (out of memory, killed) is not retried three times over
         # hours of LIGGGHTS: once, then the run is a failed record and the campaign goes on
         dask.config.set({"distributed.scheduler.allowed-failures": 1})
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
         records = run_campaign(spec, root, client, progress=not args.no_progress)
+    except BaseException:  # Ctrl-C or SIGTERM: the campaign's runs are recorded; the cluster's shutdown is noise
+        quiet_shutdown(client)
+        raise
     finally:
         client.close()
         if cluster is not None:
@@ -140,3 +145,32 @@ def run(args) -> int:
     for r in failed:  # also those that could not be recorded in a run directory
         print(f"failed: {r.get('run_dir') or 'a run'}: {r['error']}", file=sys.stderr)
     return 1 if failed else 0
+
+
+SILENCE_TIMEOUT = 5.0  # s to wait for the workers to silence their loggers before the cluster closes
+
+
+def silence_distributed() -> None:
+    """Raise every ``distributed`` logger of this process to CRITICAL (an interrupted cluster's shutdown
+    logs heartbeat failures and killed worker processes: noise, since every run is already recorded)."""
+    names = [n for n in list(logging.root.manager.loggerDict) if n == "distributed" or n.startswith("distributed.")]
+    for name in names or ["distributed"]:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+def quiet_shutdown(client) -> None:
+    """Silence distributed's shutdown noise in this process and, when they still answer, in the workers,
+    before the client and the cluster close (in that order, in the caller's ``finally``)."""
+    import threading
+
+    silence_distributed()
+
+    def tell_workers():
+        try:
+            client.run(silence_distributed)
+        except BaseException:  # workers already gone: close anyway
+            pass
+
+    asking = threading.Thread(target=tell_workers, daemon=True)
+    asking.start()
+    asking.join(SILENCE_TIMEOUT)  # a loaded machine must not hold the interrupt up
