@@ -17,7 +17,7 @@ setup: $(STAMP) liggghts
 liggghts:
 	@command -v liggghts >/dev/null 2>&1 || { \
 	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq liggghts liggghts-doc >/dev/null; }
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq liggghts liggghts-doc libegl1 >/dev/null; }
 	@command -v liggghts >/dev/null 2>&1 || { echo "liggghts could not be installed"; exit 1; }
 
 $(STAMP): pyproject.toml

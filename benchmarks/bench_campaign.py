@@ -1,6 +1,7 @@
 """Campaign performance figures (printed, not asserted).
 
     python benchmarks/bench_campaign.py
+    python benchmarks/bench_campaign.py --quick   # one shape, one replica, a 1,000-run status (checks the script)
 
 1. Throughput of the same small campaign with 1 and with 2 local workers.
 2. Scheduling overhead per run: store look-up, rendering and submission of
@@ -15,9 +16,9 @@ from pathlib import Path
 
 SPEC = """
 name = "{name}"
-shapes = [0.3, 0.45, 0.6]
+shapes = {shapes}
 gammas = [2.0, 3.0]
-replicas = 2
+replicas = {replicas}
 seed = 21
 t_collapse = 0.2
 [overrides]
@@ -31,17 +32,25 @@ plate_half_width = 0.04
 """
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    import argparse
+
     from distributed import Client, LocalCluster
 
     from dem import io
-    from dem.campaign import CampaignSpec, campaign_status, run_campaign
+    from dem.campaign.driver import campaign_status, run_campaign
+    from dem.campaign.spec import CampaignSpec
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small runs: checks the script, not figures")
+    args = ap.parse_args(argv)
+    shapes, replicas = ("[0.3]", 1) if args.quick else ("[0.3, 0.45, 0.6]", 2)
 
     base = Path(tempfile.mkdtemp(prefix="bench-campaign-"))
     rates = {}
     for workers in (1, 2):
         path = base / f"w{workers}.toml"
-        path.write_text(SPEC.format(name=f"w{workers}"))
+        path.write_text(SPEC.format(name=f"w{workers}", shapes=shapes, replicas=replicas))
         spec = CampaignSpec.from_toml(path)
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                           host="127.0.0.1") as cluster, Client(cluster) as client:
@@ -58,9 +67,10 @@ def main() -> None:
               f"overhead per finished run (look-up, submission, result) {over * 1e3:.0f} ms")
     print(f"throughput 2 workers / 1 worker: {rates[2] / rates[1]:.2f}x (goal >= 1.7x)")
 
-    # status on 10,000 runs: 100 shapes x 10 replicas x 9 Gamma + their 1,000 preparations
+    # status on 10,000 runs: 100 shapes x 10 replicas x 9 Gamma + their 1,000 preparations (quick: 1,000 runs)
     spec_path = base / "big.toml"
-    spec_path.write_text('name = "big"\nshapes = {start = 0.01, stop = 1.0, step = 0.01}\n'
+    stop = 0.1 if args.quick else 1.0
+    spec_path.write_text(f'name = "big"\nshapes = {{start = 0.01, stop = {stop}, step = 0.01}}\n'
                          'gammas = [1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.4, 2.6, 2.8]\nreplicas = 10\n')
     spec = CampaignSpec.from_toml(spec_path)
     root = base / "big"

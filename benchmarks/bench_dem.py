@@ -19,6 +19,7 @@
    (6 chunks and one checkpoint per simulated second).
 
     python benchmarks/bench_dem.py 5      # only the items given
+    python benchmarks/bench_dem.py --quick  # every item on shorter runs (a check that the script runs, not figures)
 """
 from __future__ import annotations
 
@@ -27,6 +28,10 @@ import re
 import tempfile
 import time
 from pathlib import Path
+
+
+#: the quick mode's column: a few dozen clumps, so that every item runs in seconds
+QUICK_COLUMN = {"column_height": 0.006, "tube_diameter": 0.018, "plate_half_width": 0.04}
 
 
 def loop_rate(log: Path) -> tuple[float, int, int]:
@@ -47,15 +52,16 @@ def liggghts_outside_loops(stage, run) -> tuple[float, str]:
     return wall - sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", log)), log
 
 
-def bench_prep_checkpoints(root: Path) -> None:
-    """Item 5."""
+def bench_prep_checkpoints(root: Path, quick: bool = False) -> None:
+    """Item 5 (``quick``: 8 periods of shaking instead of 40)."""
     import dataclasses
 
     from dem.liggghts import column
     from dem.liggghts.protocol import column_spec
     from dem.liggghts.runner import resolve_binary
 
-    spec = column_spec(0.4, seed=5, preset="quick", t_prep=1.0)  # 40 periods of shaking, with the ramp
+    spec = column_spec(0.4, seed=5, preset="quick", t_prep=0.2 if quick else 1.0,  # 40 periods, with the ramp
+                       **(QUICK_COLUMN if quick else {}))
     out = {}
     for periods, every in ((1000, 0.0), (1, 1 / 30)):
         stage = column.Preparation(dataclasses.replace(spec, chunk_periods=periods), root / f"chunks{periods}",
@@ -78,20 +84,26 @@ def bench_prep_checkpoints(root: Path) -> None:
           f"simulated s of shaking (~{shaking:.0f} s of LIGGGHTS each)")
 
 
-def main() -> None:
-    import sys
+def main(argv=None) -> None:
+    import argparse
 
-    items = {int(a) for a in sys.argv[1:]} or {1, 2, 3, 4, 5}
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("items", nargs="*", type=int, help="the items to run, 1-5 (default: all)")
+    ap.add_argument("--quick", action="store_true", help="every item on shorter runs: checks the script, not figures")
+    args = ap.parse_args(argv)
+    items = set(args.items) or {1, 2, 3, 4, 5}
+    if not items <= {1, 2, 3, 4, 5}:
+        ap.error(f"items must be in 1-5, got {sorted(items - {1, 2, 3, 4, 5})}")
     root = Path(tempfile.mkdtemp(prefix="bench-dem-"))
     if items & {1, 2, 3, 4}:
-        bench_collapse_items(root, items)
+        bench_collapse_items(root, items, args.quick)
     if 5 in items:
-        bench_prep_checkpoints(root)
+        bench_prep_checkpoints(root, args.quick)
     print(f"(runs kept in {root})")
 
 
-def bench_collapse_items(root: Path, items: set) -> None:
-    """Items 1-4 (they share one quick preparation and collapse)."""
+def bench_collapse_items(root: Path, items: set, quick: bool = False) -> None:
+    """Items 1-4 (items 1-3 share one quick preparation and collapse; ``quick``: shorter records)."""
     from dem import io
     from dem.liggghts import column
     from dem.liggghts.deck import render
@@ -99,7 +111,8 @@ def bench_collapse_items(root: Path, items: set) -> None:
     from dem.liggghts.runner import execute
     from postprocess.vtk import read_frame
 
-    spec = column_spec(0.4, seed=5, preset="quick", t_prep=0.1, t_collapse=0.3)
+    spec = column_spec(0.4, seed=5, preset="quick", t_prep=0.1, t_collapse=0.1 if quick else 0.3,
+                       **(QUICK_COLUMN if quick else {}))
     t0 = time.perf_counter()
     prep = column.prepare(spec, root)
     res = column.collapse(prep["run_dir"], spec, 2.5)
@@ -138,7 +151,7 @@ def bench_collapse_items(root: Path, items: set) -> None:
     io.write_text(big / "bed.in", render("reference_bed.lmp.j2", ctx))
     execute(big, "bed.in")
     t = time.perf_counter()
-    n = 20
+    n = 2 if quick else 20
     for _ in range(n):
         frame = read_frame(big / "bed.vtu")
     dt = (time.perf_counter() - t) / n
@@ -150,12 +163,16 @@ def bench_collapse_items(root: Path, items: set) -> None:
 
     from dem.liggghts.runner import resolve_binary
 
-    per_period = dataclasses.replace(spec, chunk_periods=1)  # a checkpoint can follow every period
+    # a checkpoint can follow every period: a column prepared with chunks of one period (a collapse runs
+    # its preparation's spec, chunk_periods included)
+    per_period = dataclasses.replace(spec, chunk_periods=1)
+    prep = column.prepare(per_period, root / "per-period")
+    record = 0.2 if quick else 1.0
     timed = {}
     for every in (0.0, 1 / 30):  # the one run name: each in its own copy of the prepared column
         copy = root / f"every{every:.3f}" / Path(prep["run_dir"]).name
         shutil.copytree(prep["run_dir"], copy, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
-        stage = column.Collapse(copy, per_period, 2.0, t_collapse=1.0, checkpoint_every=every)
+        stage = column.Collapse(copy, per_period, 2.0, t_collapse=record, checkpoint_every=every)
         run = stage.run_dir()
         stage.exe = resolve_binary()
         stage.write_input(run)

@@ -2,6 +2,7 @@
 
     python benchmarks/bench_mc.py            # kernels, one packing, NumPy ratio (u and a 5-segment polyline)
     python benchmarks/bench_mc.py --sweep    # also the full 37-point x 3-replica sweep
+    python benchmarks/bench_mc.py --quick    # every figure on small runs (a check that the script runs)
 
 The general case is a 5-segment polyline: the c of the u's rod length at
 l/w = 0.34 (5 equal segments on a half circle, 23.5 D of centre line).  The
@@ -42,11 +43,16 @@ def cold_compile_seconds() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweep", action="store_true", help="also time the full sweep (minutes)")
     ap.add_argument("--samples", type=int, default=10_000_000)
-    args = ap.parse_args()
+    ap.add_argument("--quick", action="store_true", help="small runs: checks the script, not figures")
+    args = ap.parse_args(argv)
+    if args.samples < 1:
+        ap.error(f"--samples must be >= 1, got {args.samples}")
+    samples = min(args.samples, 200_000) if args.quick else args.samples
+    box = {"lx": 20.0, "ly": 20.0, "height": 20.0} if args.quick else {}  # the paper's 52 D cube by default
 
     from dem.excluded_volume import ExcludedVolume
     from dem.geometry import c_particle, u_particle
@@ -54,17 +60,18 @@ def main() -> None:
     from dem.packing import Packing
     from dem.study import pack_study
 
-    print(f"cold compile of all kernels (empty cache, fresh process): {cold_compile_seconds():.1f} s")
+    if not args.quick:  # a fresh process with an empty cache compiles every kernel: a minute
+        print(f"cold compile of all kernels (empty cache, fresh process): {cold_compile_seconds():.1f} s")
     shape = u_particle(0.34)
     ExcludedVolume(shape).compute(10)  # load from cache
     pack_study(shape, seed=0, lx=40.0, ly=40.0, height=20.0, max_fail=5, max_sweeps=2)
 
-    ev = ExcludedVolume(shape).compute(samples=args.samples, seed=1)
+    ev = ExcludedVolume(shape).compute(samples=samples, seed=1)
     rate_nb = ev.samples / ev.seconds
     rng = np.random.default_rng(1)
     seg = shape.segments - shape.bounding_centre
     t0 = time.perf_counter()
-    n_np = 400_000
+    n_np = 20_000 if args.quick else 400_000
     ref.excluded_volume(seg, 1.0, shape.contact_range, n_np, rng)
     rate_np = n_np / (time.perf_counter() - t0)
     print(f"excluded volume, l/w = 0.34: {rate_nb / 1e6:.2f} M samples/s/core (Numba), "
@@ -74,7 +81,7 @@ def main() -> None:
     poly = c_particle(0.34, 180.0, 5)
     assert poly.n_segments == 5
     pack_study(poly, seed=0, lx=40.0, ly=40.0, height=20.0, max_fail=5, max_sweeps=2)
-    evp = ExcludedVolume(poly).compute(samples=args.samples, seed=1)
+    evp = ExcludedVolume(poly).compute(samples=samples, seed=1)
     rate_poly = evp.samples / evp.seconds
     segp = poly.segments - poly.bounding_centre
     t0 = time.perf_counter()
@@ -85,10 +92,10 @@ def main() -> None:
           f"{rate_poly_np / 1e6:.3f} M samples/s (NumPy, vectorised): ratio {rate_poly / rate_poly_np:.0f}x")
 
     def packing_line(label, shape):
-        p = Packing(shape).compute(seed=1)
+        p = Packing(shape, **box).compute(seed=1)
         s = p.summary()
         rate = s["trial_moves"] / s["seconds_settle"]
-        print(f"paper-size packing (52 D cube, periodic), {label}: N = {s['n_particles']}, "
+        print(f"{'small' if args.quick else 'paper-size'} packing ({p.lx:g} x {p.ly:g} x {p.height:g} D, periodic), {label}: N = {s['n_particles']}, "
               f"total {s['seconds']:.2f} s (insert {s['seconds_insert']:.2f} s, {s['insert_attempts']} attempts, "
               f"{s['insert_attempts'] / s['seconds_insert'] / 1e6:.2f} M attempts/s; settle {s['seconds_settle']:.2f} s, "
               f"{s['trial_moves']} trial moves, {rate / 1e6:.2f} M trial moves/s; "

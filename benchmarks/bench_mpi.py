@@ -2,6 +2,7 @@
 against 1 process, the same collapse deck, in the same run (printed, not asserted).
 
     python benchmarks/bench_mpi.py [--root DIR] [--seconds 0.3] [--repeats 2] [--prepare-only]
+    python benchmarks/bench_mpi.py --quick   # the quick column, 0.02 s, once (checks the script, not figures)
 
 The column is the experiment's (tube 4.4 cm, prepared height 3 cm at phi_prep 0.195: about 1,070
 clumps at l/w = 0.4) with the quick preset's material and time step and a short preparation
@@ -35,9 +36,16 @@ def main(argv=None) -> None:
     ap.add_argument("--seconds", type=float, default=0.3, help="simulated seconds per collapse run")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--prepare-only", action="store_true", help="make (or reuse) the column, measure nothing")
+    ap.add_argument("--quick", action="store_true", help="the quick column, 0.02 s, once: checks the script")
     args = ap.parse_args(argv)
-    spec = column_spec(0.4, seed=1, preset="quick", dt_fraction=0.2, tube_diameter=0.044, column_height=0.03,
-                       plate_half_width=0.15, t_prep=0.2, phi_prep=0.195)
+    if args.seconds <= 0 or args.repeats < 1:
+        ap.error(f"--seconds must be > 0 and --repeats >= 1, got {args.seconds} and {args.repeats}")
+    if args.quick:
+        args.seconds, args.repeats = 0.02, 1
+        spec = column_spec(0.4, seed=1, preset="quick", t_prep=0.05)
+    else:
+        spec = column_spec(0.4, seed=1, preset="quick", dt_fraction=0.2, tube_diameter=0.044, column_height=0.03,
+                           plate_half_width=0.15, t_prep=0.2, phi_prep=0.195)
     t0 = time.perf_counter()
     prep = column.prepare(spec, args.root)
     print(f"column: {prep['bodies']} bodies, {prep['bodies'] * prep['spheres_per_body']} spheres, "

@@ -182,7 +182,8 @@ def run(args) -> int:
 
     prep_dir = Path(prep["run_dir"])
     png = collapse_figure(sorted(p.parent for p in prep_dir.glob("collapse-*/result.json")),
-                          prep_dir / "collapse.png", title=f"l/w = {spec.lw:g}, {spec.preset} preset")
+                          prep_dir / "collapse.png", title=f"l/w = {spec.lw:g}, {spec.preset} preset",
+                          note=collapse_note(spec))
     print(f"h(t) with fits: {png}")
     # the prepared column and each pile, from one fixed side camera
     renders = [(prep_dir / "column.vtu", prep_dir / "column_before.png", f"l/w = {spec.lw:g}, prepared")]
@@ -194,3 +195,14 @@ def run(args) -> int:
     render_columns(renders, w=spec.w, plate_half_width=spec.plate_half_width)
     print(f"renders: {prep_dir}/column_before.png, collapse-*/column_after.png")
     return 0
+
+
+def collapse_note(spec) -> str:
+    """The line under a column's collapse figure: its preparation and record, and where the protocol's
+    results are (a short preparation compresses the curves: quick's beta ~ 1.3-2, not the paper's)."""
+    note = (f"{spec.preset} preset: {spec.t_prep:g} s of preparation at Gamma = {spec.gamma_prep:g}, "
+            f"{spec.t_collapse:g} s records, phase-sampled h.")
+    if spec.t_prep < 20.0:
+        note += (" The experiment's 20 s preparation (the protocol preset) changes tau, beta and the floor: "
+                 "docs/dem-validity.md.")
+    return note

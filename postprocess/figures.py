@@ -134,10 +134,11 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
 SERIES_LABEL = {"phase": "sampled once per period at the same phase", "mean": "period average"}
 
 
-def collapse_figure(run_dirs, out: Path, title: str = "", which: str = "phase") -> Path:
+def collapse_figure(run_dirs, out: Path, title: str = "", which: str = "phase", note: str = "") -> Path:
     """Fig. 3b: h/h0 against t (from the start of the vibration) for each
     collapse run, with its fitted curve.  ``run_dirs``: collapse run directories;
-    ``which``: the h(t) series shown and fitted ("phase" or "mean")."""
+    ``which``: the h(t) series shown and fitted ("phase" or "mean"); ``note``: a line printed
+    under the axes (what the runs are, and where to look for others)."""
     from postprocess.collapse import SERIES, load_collapse, stretched_exponential, stretched_exponential_floor
 
     plt = pyplot()
@@ -164,6 +165,9 @@ def collapse_figure(run_dirs, out: Path, title: str = "", which: str = "phase") 
     ax.set_title(title or "Column collapse (Fig. 3b)")
     ax.legend(frameon=False, fontsize=7)
     fig.tight_layout()
+    if note:
+        fig.subplots_adjust(bottom=0.24)
+        fig.text(0.01, 0.01, note, fontsize=6, color="0.3", ha="left", va="bottom", wrap=True)
     out = Path(out)
     save_png(fig, out)
     return out
@@ -202,9 +206,10 @@ def render_column(vtu, out: Path, title: str = "", window=(640, 480), view: dict
     """Off-screen pyvista PNG of a LIGGGHTS dump: spheres coloured by body, seen from the side
     (``view``: :func:`side_view`; by default one framing this dump alone), the plate drawn,
     and a scale bar in units of w (``w``: the backbone length, m; none without it)."""
-    import pyvista as pv
-
+    from postprocess.offscreen import pyvista
     from postprocess.vtk import read_frame
+
+    pv = pyvista()
 
     frame = read_frame(vtu)
     view = view or side_view([frame], window)

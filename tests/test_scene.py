@@ -107,3 +107,23 @@ def test_before_and_after_share_one_side_camera_with_the_plate_and_a_scale_bar(t
     span = 2 * view["half_width"] / 3 / w
     n = max(m * 10.0 ** k for k in range(-2, 4) for m in (1, 2, 5) if m * 10.0 ** k <= span)
     assert length == pytest.approx(n * w, abs=2 * 2 * view["half_width"] / 800)
+
+
+def test_a_render_without_a_display_prints_no_x_server_warning(tmp_path):
+    """On a machine without a screen the render goes off-screen without VTK's "bad X server connection"
+    (a fresh process, since VTK picks its window class once per process)."""
+    import os
+    import subprocess
+    import sys
+
+    from postprocess.offscreen import headless_window
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "VTK_DEFAULT_OPENGL_WINDOW")}
+    out = tmp_path / "column.png"
+    code = (f"from postprocess.figures import render_column; render_column({str(DUMP)!r}, {str(out)!r}, w=0.0117)")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert out.stat().st_size > 5000
+    if headless_window() is None:
+        pytest.skip("neither libEGL nor libOSMesa on this machine: VTK's X window is the only one")
+    assert "bad X server" not in proc.stderr and "DISPLAY=" not in proc.stderr, proc.stderr[-2000:]
