@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# First look at what the quick DEM column responds to (issue 3, docs/dem-validity.md).
+# First look at what the quick DEM column responds to (docs/dem-validity.md).
 # Each line prepares (or reuses) a column and collapses it at two or three Gamma;
 # results land in runs/factors/.../collapse-*/result.json.  Resumable: rerun to continue.
 set -euo pipefail
