@@ -52,7 +52,7 @@ def main(argv=None) -> None:
     if args.samples < 1:
         ap.error(f"--samples must be >= 1, got {args.samples}")
     samples = min(args.samples, 200_000) if args.quick else args.samples
-    box = {"lx": 20.0, "ly": 20.0, "height": 20.0} if args.quick else {}  # the paper's 52 D cube by default
+    box = {"lx": 40.0, "ly": 40.0, "height": 24.0, "max_sweeps": 20} if args.quick else {}  # default: the 52 D cube
 
     from dem.excluded_volume import ExcludedVolume
     from dem.geometry import c_particle, u_particle

@@ -31,6 +31,15 @@ def add_parser(sub) -> None:
     cmp_ = cs.add_parser("compare", help="a factor study: campaigns side by side (tables, figures, index.md)")
     cmp_.add_argument("specs", nargs="+", help="campaign specs (TOML), each with its own store or runs/<name>")
     cmp_.add_argument("--out", required=True, help="output directory")
+    pack = cs.add_parser("pack", help="pack a store's runs of some campaigns for another machine (no frames, "
+                                      "newest checkpoint of unfinished runs)")
+    pack.add_argument("specs", nargs="+", help="campaign specs (TOML) whose runs are packed")
+    pack.add_argument("--root", required=True, help="the run store")
+    pack.add_argument("--out", required=True, help="archive to write (.tar.gz)")
+    pack.add_argument("--frames", action="store_true", help="also the frame series (frames/, prep_frames/)")
+    unpack = cs.add_parser("unpack", help="unpack a packed store into a store (existing runs are kept)")
+    unpack.add_argument("archive", help="a packed store (dem campaign pack)")
+    unpack.add_argument("--root", required=True, help="the run store to unpack into")
     for name, helptext in (("run", "run (or resume) every run of the campaign"),
                            ("status", "table of runs: done, failed (with the reason), running, pending"),
                            ("report", "tidy tables (Parquet, CSV), Delta per shape, figures and index.md"),
@@ -71,6 +80,17 @@ def run(args) -> int:
 
         out = compare_campaigns([CampaignSpec.from_toml(p) for p in args.specs], args.out)
         print(f"study: {out / 'index.md'}")
+        return 0
+    if args.campaign_command in ("pack", "unpack"):
+        from .campaign.transfer import pack_store, unpack_store
+
+        if args.campaign_command == "pack":
+            done = pack_store([CampaignSpec.from_toml(p) for p in args.specs], args.root, args.out, args.frames)
+            print(f"{done.archive}: {done.finished} finished and {done.unfinished} unfinished runs, "
+                  f"{done.bytes / 1e6:.1f} MB")
+        else:
+            done = unpack_store(args.archive, args.root)
+            print(f"{args.root}: {len(done.added)} runs added, {len(done.kept)} already there (kept)")
         return 0
     spec = CampaignSpec.from_toml(args.spec)
     root = spec.root(args.root)
