@@ -41,8 +41,9 @@ def main(argv=None) -> None:
     if args.seconds <= 0 or args.repeats < 1:
         ap.error(f"--seconds must be > 0 and --repeats >= 1, got {args.seconds} and {args.repeats}")
     if args.quick:
-        args.seconds, args.repeats = 0.02, 1
-        spec = column_spec(0.4, seed=1, preset="quick", t_prep=0.05)
+        args.seconds, args.repeats = 0.01, 1
+        spec = column_spec(0.4, seed=1, preset="quick", t_prep=0.05, column_height=0.006, tube_diameter=0.018,
+                           plate_half_width=0.04)  # a few dozen clumps
     else:
         spec = column_spec(0.4, seed=1, preset="quick", dt_fraction=0.2, tube_diameter=0.044, column_height=0.03,
                            plate_half_width=0.15, t_prep=0.2, phi_prep=0.195)
