@@ -33,7 +33,11 @@ STALE_AFTER = 15 * 60.0
 #: lock (``flock``; the kernel releases it when its holder dies), and the running and failed records.
 PARAMS, RESULT, LOCK, RUNNING, FAILED = "params.json", "result.json", "run.lock", "running.json", "failed.json"
 #: Every attempt that ended (done, failed, interrupted, or vanished: its process died without a
-#: word), one JSON line each, oldest first: a retry never erases why an earlier attempt ended.
+#: word, as under kill -9), one JSON line each, oldest first: a retry never erases why an earlier
+#: attempt ended.  Each line has the attempt's start ``since`` (time.time()) and its wall ``seconds``;
+#: a vanished attempt is timed from its start to its last heartbeat, the time it is known to have
+#: run (``seconds_at_least``: it may have run up to one heartbeat longer; ``seconds_at_most`` bounds
+#: it when its record names its heartbeat period).
 ATTEMPTS = "attempts.jsonl"
 #: The states a run can be in (``campaign status``).
 STATES = ("done", "failed", "running", "stale", "pending")
@@ -232,23 +236,27 @@ class RunDir:
             pass
 
     # ------------------------------------------------------------- records
-    def mark_running(self, since: float | None = None) -> float:
-        """The run starts (or a failed one is retried): it shows as running.  A ``running.json``
-        left by a process that died (the caller holds the lock, so its writer is gone) goes to
-        the attempts' history first; the previous failure is there already."""
+    def mark_running(self, since: float | None = None, heartbeat: float | None = None) -> float:
+        """The run starts (or a failed one is retried): it shows as running, from ``since`` (default
+        now; this attempt's own start, whatever an earlier attempt left).  A ``running.json`` left by
+        a process that died (the caller holds the lock, so its writer is gone) first goes to the
+        attempts' history as *vanished*, timed by its own record (:meth:`_vanished_timing`); the
+        previous failure is there already.  ``heartbeat``: the period this attempt beats at, s
+        (recorded so that a later attempt can bound this one's time if it dies)."""
         left = read_record(self.path / RUNNING)
         if left is not None:
-            since, seconds = self._timing_of(left)
-            self._attempt("vanished", None, {k: left.get(k) for k in ("host", "pid", "since", "beat")},
-                          since=since, seconds=seconds)
+            self._attempt("vanished", None, {k: left.get(k) for k in ("host", "pid", "beat")},
+                          **self._vanished_timing(left))
         (self.path / FAILED).unlink(missing_ok=True)
-        return self._write_running(since)
+        return self._write_running(since, heartbeat)
 
-    def _write_running(self, since: float | None = None) -> float:
+    def _write_running(self, since: float | None = None, heartbeat: float | None = None) -> float:
         now = time.time()
         since = now if since is None else since
-        io.write_json(self.path / RUNNING, {"host": socket.gethostname(), "pid": os.getpid(), "since": since,
-                                            "beat": now})
+        record = {"host": socket.gethostname(), "pid": os.getpid(), "since": since, "beat": now}
+        if heartbeat is not None:
+            record["heartbeat"] = heartbeat
+        io.write_json(self.path / RUNNING, record)
         return since
 
     @staticmethod
@@ -260,6 +268,22 @@ class RunDir:
             return since, max(0.0, float(left["beat"]) - since)
         except (KeyError, TypeError, ValueError):
             return None, None
+
+    @classmethod
+    def _vanished_timing(cls, left: dict) -> dict:
+        """The timing of an attempt that died without a word, from the ``running.json`` it left:
+        ``since``, ``seconds`` from its start to its last heartbeat (what it is known to have run),
+        ``seconds_at_least`` (True), and ``seconds_at_most`` when the record names its heartbeat
+        period (it died before its next beat was due).  Without a readable record, no timing:
+        the history's sum is then unknown (:meth:`attempts_seconds` is None)."""
+        since, seconds = cls._timing_of(left)
+        if since is None:
+            return {}
+        timing = {"since": since, "seconds": seconds, "seconds_at_least": True}
+        period = left.get("heartbeat")
+        if isinstance(period, (int, float)) and not isinstance(period, bool) and period > 0:
+            timing["seconds_at_most"] = min(seconds + float(period), max(seconds, time.time() - since))
+        return timing
 
     def mark_failed(self, error, since: float | None = None, seconds: float | None = None) -> str | None:
         """``failed.json``: the error (an exception, with its type, traceback and, when it has
@@ -281,13 +305,14 @@ class RunDir:
             self._attempt("done", None, since=since, seconds=seconds)
 
     def _attempt(self, outcome: str, error, extra: dict | None = None, since: float | None = None,
-                 seconds: float | None = None) -> None:
+                 seconds: float | None = None, **bounds) -> None:
         """One line of the history, with the attempt's start ``since`` and its wall ``seconds``
-        (by default from ``since`` to now) when they are known."""
+        (by default from ``since`` to now) when they are known, and any ``bounds`` on them
+        (``seconds_at_least``, ``seconds_at_most``)."""
         now = time.time()
         if seconds is None and since is not None:
             seconds = max(0.0, now - since)
-        timing = {k: v for k, v in (("since", since), ("seconds", seconds)) if v is not None}
+        timing = {k: v for k, v in (("since", since), ("seconds", seconds), *bounds.items()) if v is not None}
         line = {"outcome": outcome, "at": now, "host": socket.gethostname(), "pid": os.getpid(),
                 **(failure_record(error) if error is not None else {}), **timing, **(extra or {})}
         line.pop("traceback", None)  # failed.json keeps it; the history keeps the one-line reasons
@@ -313,8 +338,10 @@ class RunDir:
     def attempts_seconds(self) -> float | None:
         """The wall seconds of the attempts since the history's last ``done`` (a finished run
         whose result was later set aside is recomputed from scratch: its time is not this
-        result's).  None if one of them has no timing: recorded by a version before attempts
-        were timed, or a dead owner's unreadable ``running.json``."""
+        result's).  A vanished attempt counts the time it is known to have run (to its last
+        heartbeat), so that the sum is a lower bound when one vanished.  None if one of them has no
+        timing: recorded by a version before attempts were timed, or a dead owner's unreadable
+        ``running.json``."""
         total = 0.0
         for rec in self.attempts():
             if rec.get("outcome") == "done":
@@ -334,9 +361,9 @@ class RunDir:
         the caller reports.  Returns the error's one-line message."""
         message = error_message(error)
         seconds = None
-        if since is None:  # a lost worker's attempt: timed by its running.json; none: nothing ran
+        if since is None:  # a lost worker's attempt: timed by its running.json (to its last beat)
             since, seconds = self._timing_of(read_record(self.path / RUNNING)) if running else (None, None)
-            seconds = 0.0 if seconds is None else seconds
+            seconds = 0.0 if seconds is None else seconds  # none: nothing ran
         try:
             if running and self.path.is_dir():
                 (self.path / RUNNING).unlink(missing_ok=True)
@@ -380,10 +407,10 @@ class RunDir:
         with self.lock(wait=wait, on_wait=on_wait) as held:
             if not held:
                 return "elsewhere", None
-            since = self.mark_running()
+            period = HEARTBEAT if heartbeat is None else heartbeat
+            since = self.mark_running(heartbeat=period)
             stop = threading.Event()
-            beat = threading.Thread(target=self._beat, args=(since, stop, HEARTBEAT if heartbeat is None else heartbeat),
-                                    daemon=True)
+            beat = threading.Thread(target=self._beat, args=(since, stop, period), daemon=True)
             beat.start()
             error = interruption = None
             try:
@@ -406,7 +433,7 @@ class RunDir:
     def _beat(self, since: float, stop: threading.Event, period: float) -> None:
         while not stop.wait(period):
             try:
-                self._write_running(since)
+                self._write_running(since, period)
             except OSError:  # a full disk must not kill the run; status will call it stale
                 pass
 
@@ -459,12 +486,3 @@ def _pid_alive(pid: int) -> bool:
         return True
     return True
 
-
-def init_run(root: Path, prefix: str, params: dict) -> Path:
-    """Create (or find) the run directory for ``params``; check its record (:meth:`RunDir.init`)."""
-    return RunDir.init(root, prefix, params).path
-
-
-def done(run_dir: Path):
-    """The run's result record, or None if it has not finished (:meth:`RunDir.result`)."""
-    return RunDir(run_dir).result()

@@ -103,7 +103,6 @@ class ContactStatistics:
         """``dumps``: an iterable of ``(step, rows)`` (see :func:`read_contact_dump`) in step order."""
         steps, n_sphere, n_body, coul_s, coul_b = [], [], [], [], []
         handovers, new_contacts, body_time = 0, 0, 0.0
-        ratios = []
         ep_key, ep_step, ep_delta = [], [], []
         prev_step, prev_s, prev_b = None, None, None
         for step, rows in dumps:
@@ -119,7 +118,6 @@ class ContactStatistics:
             n_body.append(len(bodies))
             coul_s.append(int(at_limit.sum()))
             coul_b.append(len(bodies_at_limit))
-            ratios.append(ratio[np.isfinite(ratio)])
             ep_key.append(skey)
             ep_step.append(np.full(len(skey), step, dtype=np.int64))
             ep_delta.append(rows[:, 12])
@@ -135,7 +133,6 @@ class ContactStatistics:
         self._steps = np.array(steps)
         self._n_sphere, self._n_body = np.array(n_sphere), np.array(n_body)
         self._coul_s, self._coul_b = np.array(coul_s), np.array(coul_b)
-        self._ratio = np.concatenate(ratios)
         self._handovers, self._new, self._body_time = handovers, new_contacts, body_time
         key, at, delta = np.concatenate(ep_key), np.concatenate(ep_step), np.concatenate(ep_delta)
         order = np.lexsort((at, key))
@@ -168,12 +165,6 @@ class ContactStatistics:
         """Share of body-body contacts with at least one sphere contact at the Coulomb limit."""
         self._need()
         return float(self._coul_b.sum() / max(1, self._n_body.sum()))
-
-    @property
-    def friction_ratio(self) -> np.ndarray:
-        """k_t |h| / (mu |F_n|) of every sphere contact (F_n > 0) of every dump."""
-        self._need()
-        return self._ratio
 
     @property
     def handover_rate(self) -> float:

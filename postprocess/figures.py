@@ -375,7 +375,7 @@ def study_figures(out: Path, tidy, study, which: str = "phase") -> list[Path]:
         ax = axes[0, j]
         for k, (camp, lw) in enumerate(groups):
             runs = tidy[(tidy.campaign == camp) & (tidy.lw == lw) & (tidy.gamma == g)]
-            curves = [collapse_series(d) for d in runs.run_dir]
+            curves = [collapse_series(d) for d in runs.run_path]
             if not curves:
                 continue
             grid = np.linspace(0, max(c.t.max() for c in curves), 200)

@@ -24,30 +24,33 @@ def run_cost_seconds(record: dict) -> float:
     return math.nan if value is None else float(value)
 
 
-def collapse_table(runs, campaign: str, t_record: float | None = None):
-    """Tidy table, one row per finished collapse (pandas DataFrame).  ``runs``: dicts with
-    ``lw``, ``replica``, ``gamma`` and ``run_dir`` of finished collapse runs; ``campaign``: their
-    campaign's name; ``t_record`` (s of vibration): fit every record cut there (a common window
-    for campaigns whose records differ in length).
+def tidy_collapses(runs, campaign: str, t_record: float | None = None):
+    """Tidy table, one row per finished collapse (pandas DataFrame).  ``runs``: finished collapse
+    runs (:class:`dem.campaign.report.FinishedRun`: ``shape``, ``lw``, ``replica``, ``gamma``,
+    ``result``, ``path`` and ``run_dir``, the directory relative to its store); ``campaign``:
+    their campaign's name; ``t_record`` (s of vibration): fit every record cut there (a common
+    window for campaigns whose records differ in length).
 
     The fit is recomputed from each run's ``h.csv`` with the current code (t
     from the start of the vibration), so a report never mixes fit versions.
     ``t50_censored``: the column had not fallen to half height by the end of
     its record (``t50`` is then that record's length, a lower bound). ``t50`` is read from the
-    fitted curve; ``t50_data`` is the data's first crossing of 0.5.
+    fitted curve; ``t50_data`` is the data's first crossing of 0.5.  ``run_dir`` names the run
+    relative to its store (what a written table says); ``run_path`` is where it is now, for
+    reading it back (:func:`for_writing` drops it).
     """
     import pandas as pd
 
     from .collapse import load_collapse
 
     rows = []
-    for row in runs:
-        res = io.read_json(Path(row["run_dir"]) / "result.json")
-        h, fit = load_collapse(row["run_dir"], t_record=t_record)
+    for run in runs:
+        res = run.result
+        h, fit = load_collapse(run.path, t_record=t_record)
         censored = fit["t50"] is None
         rows.append({
-            "campaign": campaign, "shape": row.get("shape", "u"), "lw": row["lw"], "replica": row["replica"],
-            "gamma": row["gamma"], "f": res["f"],
+            "campaign": campaign, "shape": run.shape, "lw": run.lw, "replica": run.replica,
+            "gamma": run.gamma, "f": res["f"],
             "tau": fit["tau"], "tau_fit": fit["tau_fit"], "tau_censored": fit["tau_censored"],
             "tau_lower_bound": fit["tau_lower_bound"], "beta": fit["beta"], "floor": fit["floor"],
             "model": fit["model"], "t50": fit["t_record"] if censored else fit["t50"], "t50_censored": censored,
@@ -56,9 +59,15 @@ def collapse_table(runs, campaign: str, t_record: float | None = None):
             "bodies": res["bodies"], "lost_bodies": res["lost_bodies"], "N_mean_dem": res["N_mean_dem"],
             "h0": res["h0"], "h_end": float(h.h_phase_over_h0.iloc[-1]) * res["h0"], "sim_seconds": res["sim_seconds"],
             "wall_seconds": run_cost_seconds(res),
-            "run_dir": row["run_dir"],
+            "run_dir": run.run_dir, "run_path": str(run.path),
         })
     return pd.DataFrame(rows)
+
+
+def for_writing(table):
+    """``table`` as it is written: without ``run_path`` (where the runs are on this machine);
+    ``run_dir`` (relative to the store) names them."""
+    return table.drop(columns=[c for c in ("run_path",) if c in table])
 
 
 def fmt(v, p: int = 2) -> str:
@@ -147,7 +156,7 @@ def read_mc_table(path):
 
 def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: int, mc_table=None) -> Path:
     """A campaign's report in the directory ``rep``: collapses.parquet/.csv (``tidy``, from
-    :func:`collapse_table`), shapes.csv (:func:`shape_table`), figures and index.md.  ``name``,
+    :func:`tidy_collapses`), shapes.csv (:func:`shape_table`), figures and index.md.  ``name``,
     ``preset``, ``f``, ``gammas``, ``replicas``: the campaign's, for the text; ``mc_table``: a
     Monte Carlo sweep's table.csv to show beside the DEM columns."""
 
@@ -158,8 +167,8 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
 
     rep = Path(rep)
     mc = read_mc_table(mc_table) if mc_table is not None else None  # before anything is rewritten
-    io.write_with(rep / "collapses.parquet", lambda tmp: tidy.to_parquet(tmp, index=False))
-    io.write_csv(rep / "collapses.csv", tidy)
+    io.write_with(rep / "collapses.parquet", lambda tmp: for_writing(tidy).to_parquet(tmp, index=False))
+    io.write_csv(rep / "collapses.csv", for_writing(tidy))
     shapes = shape_table(tidy, f)
     io.write_csv(rep / "shapes.csv", shapes)
     figs = []
@@ -167,7 +176,7 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
         tidy = tidy.assign(shape="u")
     for shape, lw in sorted(set(zip(tidy["shape"], tidy.lw))):
         sel = (tidy["shape"] == shape) & (tidy.lw == lw)
-        dirs = [Path(d) for d in tidy[sel & (tidy.replica == tidy[sel].replica.min())].run_dir]
+        dirs = [Path(d) for d in tidy[sel & (tidy.replica == tidy[sel].replica.min())].run_path]
         tag = "" if shape == "u" else f"{shape}_"
         figs.append(figures.collapse_figure(dirs, rep / f"fig3b_{tag}lw{lw:.3f}.png",
                                             title=f"{'' if shape == 'u' else shape + ', '}l/w = {lw:g}, "
@@ -204,7 +213,7 @@ def write_study(out, campaigns: list[dict]) -> Path:
     """A factor study: campaigns that differ in one setting, side by side, in the directory ``out``.
 
     ``campaigns``: one dict per campaign, ``name``, ``settings`` (what sets it apart, one
-    line), ``store``, ``f``, ``tidy`` (its :func:`collapse_table`; empty: not run yet) and
+    line), ``store``, ``f``, ``tidy`` (its :func:`tidy_collapses`; empty: not run yet) and
     ``prep_wall`` ({l/w: wall seconds of each finished preparation}).  Writes
     ``collapses.csv`` (every collapse, with its campaign), ``study.csv`` (one row per
     campaign and l/w: t50 per Gamma, Delta, the free-intercept slope Delta' with 95 % CIs,
@@ -237,7 +246,7 @@ def write_study(out, campaigns: list[dict]) -> Path:
         raise InputError(f"no finished collapses in any of {', '.join(missing)} (run them first)")
     tidy = pd.concat(tidies, ignore_index=True)
     study = pd.DataFrame(rows)
-    io.write_csv(out / "collapses.csv", tidy)
+    io.write_csv(out / "collapses.csv", for_writing(tidy))
     io.write_csv(out / "study.csv", study)
     figs = figures.study_figures(out, tidy, study)
     gammas = sorted(tidy.gamma.unique())

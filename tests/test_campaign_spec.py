@@ -89,7 +89,7 @@ def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
     import numpy as np
     import pandas as pd
 
-    from dem.campaign import shape_table
+    from postprocess.reports import shape_table
 
     rows = []
     for lw, delta in ((0.2, 6.0), (0.4, 9.0)):
@@ -115,17 +115,17 @@ def test_shape_table_recovers_delta_from_synthetic_collapses(rng):
 
 def test_a_retried_failure_shows_as_running(tmp_path):
     from dem import io
-    from dem.campaign import _finish, _mark_running, _state
+    from dem.store import RunDir
 
-    run = tmp_path / "prep-x"
-    run.mkdir()
-    _finish(run, "LIGGGHTS exit code 1")
-    assert _state(run)["state"] == "failed"
-    _mark_running(run)  # the next campaign run retries it
-    assert _state(run)["state"] == "running"
-    io.write_json(run / "result.json", {})
-    _finish(run, None)
-    assert _state(run)["state"] == "done" and not (run / "failed.json").exists()
+    run = RunDir(tmp_path / "prep-x")
+    run.path.mkdir()
+    run.end("LIGGGHTS exit code 1")
+    assert run.state()["state"] == "failed"
+    run.mark_running()  # the next campaign run retries it
+    assert run.state()["state"] == "running"
+    io.write_json(run.path / "result.json", {})
+    run.end(None)
+    assert run.state()["state"] == "done" and not (run.path / "failed.json").exists()
 
 
 @pytest.mark.parametrize("line, needle", [

@@ -14,9 +14,10 @@ import pytest
 
 from campaign_specs import TINY
 from dem import campaign, io
-from dem.campaign import (LOCK, STALE_AFTER, CampaignSpec, _run_locked, _spec_json, _state, campaign_status,
-                          RunDir, collapse_task, format_status, prepare_task)
+from dem.campaign import CampaignSpec, campaign_status, collapse_task, format_status, prepare_task, spec_json
 from dem.liggghts import column
+from dem.store import LOCK, STALE_AFTER, RunDir
+
 
 def tiny(tmp_path, name="tasks"):
     path = tmp_path / f"{name}.toml"
@@ -39,19 +40,19 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
 
     original = column.Preparation.compute
     monkeypatch.setattr(column.Preparation, "compute", broken)
-    rec = prepare_task(_spec_json(cs), str(root))
+    rec = prepare_task(spec_json(cs), str(root))
     assert rec["status"] == "failed" and rec["error"] == "ValueError: a fit went wrong"
     run = Path(rec["run_dir"])
     failed = json.loads((run / "failed.json").read_text())
     assert failed["type"] == "ValueError" and "a fit went wrong" in failed["traceback"]
     assert "Traceback (most recent call last)" in failed["traceback"] and "in broken" in failed["traceback"]
     assert not (run / "running.json").exists()
-    assert _state(run) == {"state": "failed", "reason": "ValueError: a fit went wrong", "run_dir": str(run)}
+    assert RunDir(run).state() == {"state": "failed", "reason": "ValueError: a fit went wrong", "run_dir": str(run)}
     later = collapse_task(rec, 2.0, None)
     assert later["status"] == "failed" and "preparation failed: ValueError" in later["error"]
     # the campaign goes on: a full disk in a collapse is a record too
     monkeypatch.setattr(column.Preparation, "compute", original)
-    rec = prepare_task(_spec_json(cs), str(root))
+    rec = prepare_task(spec_json(cs), str(root))
     assert rec["status"] == "done" and not (run / "failed.json").exists()
 
     def full(*a, **k):
@@ -72,19 +73,18 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     with open(d / LOCK) as fh:  # and the lock is released
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
     # the attempt is recorded as interrupted, and the run shows as pending with that reason
-    assert _state(d) == {"state": "pending", "reason": "interrupted (KeyboardInterrupt); will be redone",
+    assert RunDir(d).state() == {"state": "pending", "reason": "interrupted (KeyboardInterrupt); will be redone",
                          "run_dir": str(d)}
     assert [a["outcome"] for a in RunDir(d).attempts()] == ["interrupted"]
 
 
 def test_a_locked_run_is_left_to_its_owner_and_its_result_used(tmp_path, fake, monkeypatch):
     from dem.liggghts.rundirs import prepare_params, prepare_prefix
-    from dem.store import init_run
 
     spec = tiny(tmp_path)
     root = tmp_path / "runs"
     cs = spec.column(0.6, 0)
-    run = init_run(root, prepare_prefix(cs), prepare_params(cs))
+    run = RunDir.init(root, prepare_prefix(cs), prepare_params(cs)).path
     monkeypatch.setenv("FAKE_LIGGGHTS_SLEEP", "1.5")
     # "another driver" (a `dem column prepare`, which takes the run's lock itself) runs the preparation
     other = threading.Thread(target=column.prepare, args=(cs, root))
@@ -92,7 +92,7 @@ def test_a_locked_run_is_left_to_its_owner_and_its_result_used(tmp_path, fake, m
     deadline = time.time() + 30
     while not (run / "running.json").exists() and time.time() < deadline:
         time.sleep(0.02)
-    rec = prepare_task(_spec_json(cs), str(root))
+    rec = prepare_task(spec_json(cs), str(root))
     assert rec["status"] == "elsewhere" and rec["error"] is None
     # its collapses wait for it, then use its result
     out = {}
@@ -105,9 +105,9 @@ def test_a_locked_run_is_left_to_its_owner_and_its_result_used(tmp_path, fake, m
     assert out["rec"]["status"] == "done"
     assert starts(fake) == [str(run), out["rec"]["run_dir"]]  # each run once
     # a preparation that ended elsewhere without a result fails its collapses with the reason
-    bad = init_run(root, prepare_prefix(spec.column(0.3, 0)), prepare_params(spec.column(0.3, 0)))
+    bad = RunDir.init(root, prepare_prefix(spec.column(0.3, 0)), prepare_params(spec.column(0.3, 0))).path
     io.write_json(bad / "failed.json", {"error": "LIGGGHTS exited with code 1"})
-    rec = collapse_task({"status": "elsewhere", "run_dir": str(bad), "spec": _spec_json(spec.column(0.3, 0))}, 2.0, None)
+    rec = collapse_task({"status": "elsewhere", "run_dir": str(bad), "spec": spec_json(spec.column(0.3, 0))}, 2.0, None)
     assert rec["status"] == "failed" and rec["error"] == "preparation did not finish elsewhere: LIGGGHTS exited with code 1"
 
 
@@ -134,36 +134,18 @@ def test_status_tells_running_from_stale_and_interrupted(tmp_path):
     (tmp_path / "f").mkdir()
     io.write_json(tmp_path / "f" / "running.json", {"host": socket.gethostname(), "pid": os.getpid(), "since": old})
     for name, (run, state, reason) in cases.items():
-        row = _state(run)
+        row = RunDir(run).state()
         assert row["state"] == state and reason in row["reason"], (name, row)
     (tmp_path / "g").mkdir()
     (tmp_path / "g" / "running.json").write_text("{ half")
-    assert _state(tmp_path / "g")["state"] == "stale"
+    assert RunDir(tmp_path / "g").state()["state"] == "stale"
     (tmp_path / "h").mkdir()
     (tmp_path / "h" / "failed.json").write_text("{ half")
-    assert _state(tmp_path / "h") == {"state": "failed", "reason": "failed (unreadable failed.json)",
+    assert RunDir(tmp_path / "h").state() == {"state": "failed", "reason": "failed (unreadable failed.json)",
                                       "run_dir": str(tmp_path / "h")}
-    assert _state(tmp_path / "none")["state"] == "pending"
-    rows = [{"kind": "prepare", "lw": 0.4, "replica": 0, "gamma": None, **_state(r)} for r, _, _ in cases.values()]
+    assert RunDir(tmp_path / "none").state()["state"] == "pending"
+    rows = [{"kind": "prepare", "lw": 0.4, "replica": 0, "gamma": None, **RunDir(r).state()} for r, _, _ in cases.values()]
     assert format_status(rows).splitlines()[-1] == "0 done, 0 failed, 3 running, 2 stale, 1 pending of 6 runs"
-
-
-def test_a_running_task_beats_and_cleans_up(tmp_path, monkeypatch):
-    monkeypatch.setattr(campaign, "HEARTBEAT", 0.05)
-    run = tmp_path / "r"
-    run.mkdir()
-    io.write_json(run / "failed.json", {"error": "the last attempt"})
-    beats = []
-
-    def work():
-        for _ in range(2):
-            beats.append(json.loads((run / "running.json").read_text())["beat"])
-            time.sleep(0.4)
-        assert not (run / "failed.json").exists()  # a retry shows as running, not failed
-
-    assert _run_locked(run, work) == ("done", None)
-    assert beats[1] > beats[0]
-    assert not (run / "running.json").exists() and not (run / "failed.json").exists()
 
 
 def test_failures_do_not_stop_the_campaign_and_are_retried(tmp_path, fake, monkeypatch):
@@ -189,12 +171,11 @@ def test_failures_do_not_stop_the_campaign_and_are_retried(tmp_path, fake, monke
 def test_slurm_tasks_run_every_run_and_wait_for_one_running_elsewhere(tmp_path, fake):
     from dem.campaign import run_task, task_list
     from dem.liggghts.rundirs import prepare_params, prepare_prefix
-    from dem.store import init_run
 
     spec = tiny(tmp_path, "slurm")
     root = tmp_path / "runs"
     cs = spec.column(0.3, 0)
-    run = init_run(root, prepare_prefix(cs), prepare_params(cs))
+    run = RunDir.init(root, prepare_prefix(cs), prepare_params(cs)).path
     out = {}
     with open(run / LOCK, "a") as lock:  # another driver holds preparation 0, then dies without a result
         fcntl.flock(lock, fcntl.LOCK_EX)
@@ -254,7 +235,7 @@ def test_collapse_overrides_share_the_preparations_and_name_their_own_collapses(
         assert (rb.run_dir(root) == ro.run_dir(root)) == (rb.kind == "prepare")
     assert "collapse f=15, collapse tangential=no_history" in own.settings()
     # the task runs the collapse with its own settings, under the name the status looks for
-    prep = prepare_task(_spec_json(o[0].column), str(root))
+    prep = prepare_task(spec_json(o[0].column), str(root))
     rec = collapse_task(prep, 2.0, o[2].t_collapse, collapse_set=o[2].collapse_set)
     assert rec["status"] == "done" and Path(rec["run_dir"]) == o[2].run_dir(root)
     assert io.read_json(Path(rec["run_dir"]) / "params.json")["set"] == {"f": 15.0, "tangential": "no_history"}

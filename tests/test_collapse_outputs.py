@@ -60,7 +60,6 @@ def test_read_collapse_recovers_a_known_curve(tmp_path):
     assert res["t50"] == pytest.approx(0.6628, abs=1e-3)
     assert res["h0"] == pytest.approx(H0) and res["sim_seconds"] == pytest.approx(PERIODS / F)
     assert res["bodies"] == N0 and res["lost_bodies"] == 0 and res["stopped_early"] is False
-    assert res["phi_f"] == 0.15 and res["N_mean_dem"] == 3.5 and res["gamma"] == 2.0
     h = pd.read_csv(run / "h.csv")
     assert len(h) == PERIODS and h.t.iloc[0] == pytest.approx(1 / F) and h.t.iloc[-1] == pytest.approx(PERIODS / F)
     assert np.allclose(h.h_over_h0, curve(h.t), atol=1e-9)

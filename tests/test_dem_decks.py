@@ -180,15 +180,15 @@ def test_sphere_chain_spacing_and_joints():
 
 def test_run_hash_is_stable_and_number_type_blind(tmp_path):
     from dem.errors import InputError
-    from dem.store import init_run, param_hash
+    from dem.store import RunDir, param_hash
 
     assert param_hash({"gamma": 2, "spec": {"seed": 1}}) == param_hash({"spec": {"seed": 1.0}, "gamma": 2.0})
     assert param_hash({"gamma": 2}) != param_hash({"gamma": 2.5})
-    a = init_run(tmp_path, "collapse", {"gamma": 2})
-    assert init_run(tmp_path, "collapse", {"gamma": 2.0}) == a  # idempotent
-    (a / "params.json").write_text('{"gamma": 3.0}')
+    a = RunDir.init(tmp_path, "collapse", {"gamma": 2})
+    assert RunDir.init(tmp_path, "collapse", {"gamma": 2.0}) == a  # idempotent
+    (a.path / "params.json").write_text('{"gamma": 3.0}')
     with pytest.raises(InputError, match="does not match"):
-        init_run(tmp_path, "collapse", {"gamma": 2})
+        RunDir.init(tmp_path, "collapse", {"gamma": 2})
 
 
 def test_bad_column_parameters_name_the_parameter():

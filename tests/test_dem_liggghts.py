@@ -269,7 +269,7 @@ def test_contact_record_lists_every_clump_contact_with_body_ids(prepared):
     cs = ContactStatistics(m.friction, spec.D / 2, m.youngs, m.poisson, every, spec.dt).compute(
         read_contact_dump(f) for f in files)
     # LIGGGHTS rescales sliding springs to mu |F_n|: ratios above 1 only by the motion within a step
-    assert np.percentile(cs.friction_ratio, 99) < 1.2
+    assert np.percentile(cs.spring_ratio(rows), 99) < 1.2
     # Gamma = 3 from the first period: some contacts slide, and bodies in contact move along each other's chain
     assert cs.coulomb_fraction > 0 and cs.handovers > 0
     # the same run without a record has another name: ordinary runs keep theirs

@@ -62,16 +62,19 @@ def test_a_column_command_records_its_failure_and_its_history(tmp_path, fake, mo
     assert run.attempts()[0]["exit_code"] == 1 and "traceback" not in run.attempts()[0]
 
 
-def test_a_result_without_its_outputs_is_not_done_and_is_redone(tmp_path, fake):
+def test_a_result_without_its_outputs_is_not_done_and_is_redone(tmp_path, fake, monkeypatch):
     root = tmp_path / "runs"
     first = column.prepare(spec(), root)
     run = RunDir(first["run_dir"])
     (run.path / "column.restart").unlink()
     assert run.state() == {"state": "pending", "reason": "result.json without its outputs; will be redone",
                            "run_dir": str(run.path)}
+    monkeypatch.setenv("FAKE_LIGGGHTS_SLEEP", "0.5")
     again = column.prepare(spec(), root)
     assert starts(fake) == 2 and (run.path / "column.restart").exists() and run.state()["state"] == "done"
-    assert again["wall_seconds"] != first["wall_seconds"]
+    # the redo is timed on its own: the first finish is not part of its cost
+    assert again["wall_seconds"] >= 0.5 and again["wall_seconds_total"] == pytest.approx(again["wall_seconds"])
+    assert [a["outcome"] for a in run.attempts()] == ["done", "done"]
     invalid = list(run.path.glob("result.invalid-*.json"))
     assert len(invalid) == 1 and json.loads(invalid[0].read_text())["bodies"] == first["bodies"]
 
@@ -94,6 +97,53 @@ def test_a_process_that_died_holding_a_run_is_kept_in_its_history(tmp_path, fake
     stage.run(run)
     assert [(a["outcome"], a.get("pid")) for a in run.attempts()][0] == ("vanished", dead.pid)
     assert [a["outcome"] for a in run.attempts()][1:] == ["done"]
+
+
+KILLABLE_OWNER = """import sys, time
+from pathlib import Path
+import dem.store
+from dem.liggghts import column
+from dem.liggghts.protocol import column_spec
+dem.store.HEARTBEAT = 0.2
+column.prepare(column_spec(0.3, 5, "quick", **{overrides!r}), Path(sys.argv[1]))
+"""
+
+
+def test_a_run_killed_with_sigkill_is_resumed_and_each_attempt_timed_on_its_own(tmp_path, fake):
+    """kill -9 of the owner's whole process group: no stand-in LIGGGHTS is left, and the next
+    attempt records the killed one as vanished (timed to its last heartbeat, 0.2 s apart) and
+    is timed from its own start."""
+    import time
+
+    root = tmp_path / "runs"
+    env = {**os.environ, "FAKE_LIGGGHTS_HOLD": "prep-"}
+    owner = subprocess.Popen([sys.executable, "-c", KILLABLE_OWNER.format(overrides=TINY), str(root)], env=env,
+                             start_new_session=True)
+    assert wait_for(lambda: any(root.glob("prep-*/fake_holding")), 60)
+    held = next(root.glob("prep-*"))
+    pid = int((held / "fake_holding").read_text())
+    first = json.loads((held / "running.json").read_text())
+    assert wait_for(lambda: json.loads((held / "running.json").read_text())["beat"] > first["since"] + 1.0, 30)
+    os.killpg(owner.pid, signal.SIGKILL)
+    owner.wait(10)
+    killed_at = time.time()
+    assert wait_for(lambda: not alive(pid), 10), "the stand-in LIGGGHTS outlived its owner"
+    left = json.loads((held / "running.json").read_text())  # the killed owner could not clean up
+    assert left["since"] == first["since"] and left["heartbeat"] == 0.2
+    time.sleep(1.0)  # the gap between the kill and the rerun belongs to no attempt
+    resumed_at = time.time()
+    res = column.prepare(spec(), root)
+    ended_at = time.time()
+    vanished, done = RunDir(held).attempts()
+    assert vanished["outcome"] == "vanished" and vanished["pid"] == owner.pid
+    assert vanished["since"] == first["since"] and vanished["seconds_at_least"] is True
+    assert vanished["seconds"] == pytest.approx(left["beat"] - first["since"])
+    assert 1.0 < vanished["seconds"] <= killed_at - first["since"]
+    assert vanished["seconds"] <= vanished["seconds_at_most"] <= vanished["seconds"] + 0.2 + 1e-6
+    assert done["outcome"] == "done" and resumed_at <= done["since"] <= done["at"] <= ended_at
+    assert done["seconds"] == pytest.approx(done["at"] - done["since"]) and done["seconds"] < ended_at - resumed_at
+    assert res["wall_seconds_total"] == pytest.approx(vanished["seconds"] + res["wall_seconds"])
+    assert res["wall_seconds"] <= done["seconds"]
 
 
 def test_a_second_owner_waits_for_the_first_and_takes_its_result(tmp_path, fake, monkeypatch):

@@ -31,8 +31,6 @@ def test_init_names_the_directory_by_its_parameters_and_checks_the_record(tmp_pa
     (run.path / "params.json").write_text("{ half")
     with pytest.raises(InputError, match="does not match"):
         RunDir.init(tmp_path, "collapse-g2.000", params)
-    # the functions of the former interface are the same thing
-    assert store.init_run(tmp_path, "x", {"a": 1}) == RunDir.init(tmp_path, "x", {"a": 1.0}).path
 
 
 def test_result_is_the_mark_of_a_finished_run_and_follows_a_moved_store(tmp_path):
@@ -46,7 +44,7 @@ def test_result_is_the_mark_of_a_finished_run_and_follows_a_moved_store(tmp_path
     moved = tmp_path / "b"
     run.path.parent.rename(moved)
     again = RunDir(moved / run.name)
-    assert again.result()["run_dir"] == str(again.path) and store.done(again.path) == again.result()
+    assert again.result()["run_dir"] == str(again.path) and again.is_done
     (again.path / "result.json").write_text("{ half")  # half-written: not finished
     assert again.result() is None
 
@@ -102,17 +100,26 @@ def test_every_attempt_is_timed_and_the_history_sums_them(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         run.run(lambda: (time.sleep(0.2), (_ for _ in ()).throw(KeyboardInterrupt))[1])
     assert run.run(lambda: time.sleep(0.1) or (_ for _ in ()).throw(ValueError("bad")))[0] == "failed"
-    now = time.time()  # a process that died: from its start to its last heartbeat
-    io.write_json(run.path / "running.json", {"host": "h", "pid": 1, "since": now - 30.0, "beat": now - 5.0})
-    assert run.run(lambda: (_ for _ in ()).throw(OSError("disk full")))[0] == "failed"
+    now = time.time()  # a process that died: from its start to its last heartbeat (every 10 s)
+    io.write_json(run.path / "running.json", {"host": "h", "pid": 1, "since": now - 30.0, "beat": now - 5.0,
+                                              "heartbeat": 10.0})
+    before = time.time()
+    assert run.run(lambda: time.sleep(0.1) or (_ for _ in ()).throw(OSError("disk full")))[0] == "failed"
     history = run.attempts()
     assert [a["outcome"] for a in history] == ["interrupted", "failed", "vanished", "failed"]
     seconds = [a["seconds"] for a in history]
-    assert seconds[0] >= 0.2 and seconds[1] >= 0.1 and seconds[2] == pytest.approx(25.0) and seconds[3] >= 0
+    assert 0.2 <= seconds[0] < 5 and 0.1 <= seconds[1] < 5 and seconds[2] == pytest.approx(25.0)
+    # the dead attempt ran at least to its last beat and died before its next one was due
+    assert history[2]["since"] == pytest.approx(now - 30.0) and history[2]["seconds_at_least"] is True
+    assert history[2]["seconds_at_most"] == pytest.approx(30.0, abs=0.5)
+    # the attempt after it is timed from its own start, not from the dead one's
+    assert history[3]["since"] >= before and 0.1 <= seconds[3] < 5
     assert all(a["at"] - a["since"] == pytest.approx(a["seconds"]) for a in history if a["outcome"] != "vanished")
     assert run.attempts_seconds() == pytest.approx(sum(seconds))
-    assert run.run(lambda: None) == ("done", None)
-    assert run.attempts()[-1]["outcome"] == "done" and run.attempts()[-1]["seconds"] >= 0
+    before = time.time()
+    assert run.run(lambda: time.sleep(0.1)) == ("done", None)
+    last = run.attempts()[-1]
+    assert last["outcome"] == "done" and last["since"] >= before and 0.1 <= last["seconds"] <= time.time() - before
     assert run.attempts_seconds() == 0.0  # the run is done: nothing before counts for a later redo
     with open(run.path / "attempts.jsonl", "a") as fh:  # a line of a version before attempts were timed
         fh.write(json.dumps({"outcome": "interrupted", "at": now}) + "\n")

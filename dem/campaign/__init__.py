@@ -36,49 +36,13 @@ list and ``sbatch`` all use:
 """
 from __future__ import annotations
 
-from ..liggghts.protocol import TUBE_REMOVALS
-from ..store import HEARTBEAT, LOCK, STALE_AFTER, RunDir, error_message
 from .driver import campaign_status, format_status, run_campaign
-from .report import collect_results, compare_campaigns, write_report
+from .report import collect_results, compare_campaigns, finished, write_report
 from .slurm import run_task, sbatch_script, slurm_arrays, task_list, task_run
 from .spec import SPEC_KEYS, CampaignSpec, Run, expand, preparations
 from .tasks import collapse_task, make_spec, prepare_task, run_here, spec_json
 
-
-def shape_table(tidy, f: float):
-    """Per l/w: Delta from tau and t50 with 95 % CIs, phi_f and <N> (:func:`postprocess.reports.shape_table`)."""
-    from postprocess.reports import shape_table as table
-
-    return table(tidy, f)
-
-
-# The names of the former single module, kept for its callers (the tests among them).
-_spec_json = spec_json
-_make_spec = make_spec
-
-
-def _state(run_dir) -> dict:
-    return RunDir(run_dir).state()
-
-
-def _mark_running(run_dir, since: float | None = None) -> float:
-    return RunDir(run_dir).mark_running(since)
-
-
-def _finish(run_dir, error=None, running: bool = True) -> str | None:
-    return error_message(error) if run_dir is None else RunDir(run_dir).end(error, running)
-
-
-def _run_locked(run_dir, work) -> tuple[str, str | None]:
-    """:meth:`RunDir.run` with this module's HEARTBEAT (which a caller may change)."""
-    return RunDir(run_dir).run(work, heartbeat=HEARTBEAT)
-
-
-def _wait_unlocked(run_dir) -> None:
-    RunDir(run_dir).wait_unlocked()
-
-
 __all__ = ["CampaignSpec", "Run", "expand", "preparations", "run_campaign", "campaign_status", "format_status",
-           "collect_results", "write_report", "compare_campaigns", "shape_table", "task_list", "task_run", "run_task",
+           "collect_results", "finished", "write_report", "compare_campaigns", "task_list", "task_run", "run_task",
            "sbatch_script", "slurm_arrays", "prepare_task", "collapse_task", "run_here", "spec_json", "make_spec",
-           "RunDir", "HEARTBEAT", "STALE_AFTER", "LOCK", "SPEC_KEYS", "TUBE_REMOVALS"]
+           "SPEC_KEYS"]

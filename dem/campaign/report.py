@@ -1,22 +1,83 @@
-"""A campaign's results: its finished collapses gathered from the store and handed to
-:mod:`postprocess.reports` (tables, figures, Markdown)."""
+"""A campaign's results: its finished runs, read from the store through
+:meth:`dem.store.RunDir.result`, and handed to :mod:`postprocess.reports` (tables, figures,
+Markdown)."""
 from __future__ import annotations
 
+import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import io
 from ..errors import InputError
-from .driver import campaign_status
-from .spec import CampaignSpec
+from ..store import RunDir
+from .spec import CampaignSpec, expand
+
+KINDS = ("prepare", "collapse")
 
 
-def collect_results(spec: CampaignSpec, root):
+@dataclass(frozen=True)
+class FinishedRun:
+    """One finished run of a campaign spec.
+
+    ``kind``: "prepare" or "collapse"; ``shape``: the particle family's label ("u", "z", ...);
+    ``lw``, ``replica`` (the fill) and ``gamma`` (a collapse's; None for a preparation) as the
+    spec expands them; ``column``: the ColumnSpec of its preparation; ``root``: the store;
+    ``path``: the run directory as it is now; ``result``: its result record, whose outputs
+    were checked (:meth:`RunDir.result`).
+    """
+
+    kind: str
+    shape: str
+    lw: float
+    replica: int
+    gamma: float | None
+    column: object = field(repr=False)
+    root: Path = field(repr=False)
+    path: Path = field(repr=False)
+    result: dict = field(repr=False)
+
+    @property
+    def run_dir(self) -> str:
+        """The run directory relative to its store ("prep-.../collapse-..."): what tables name,
+        so that a table says the same wherever the store lies."""
+        return Path(os.path.relpath(self.path, self.root)).as_posix()
+
+    @property
+    def prep_path(self) -> Path:
+        """The preparation's directory (a preparation's own)."""
+        return self.path if self.kind == "prepare" else self.path.parent
+
+
+def finished(spec: CampaignSpec, root, kind: str) -> list[FinishedRun]:
+    """The finished runs of ``kind`` ("prepare" or "collapse") of ``spec`` in the store ``root``,
+    in the spec's task order (:func:`~dem.campaign.spec.expand`).  A run counts when its result
+    record holds (:meth:`RunDir.result` with the outputs its stage needs: a preparation's restart,
+    a collapse's h.csv and timing.json); the others are left out."""
+    from ..liggghts.column import Collapse, Preparation
+
+    if kind not in KINDS:
+        raise InputError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    root = Path(root)
+    required = (Preparation if kind == "prepare" else Collapse).required
+    out, prep_dirs = [], {}
+    for run in expand(spec):
+        if run.kind != kind:
+            continue
+        prep_dir = prep_dirs.setdefault(run.prep, run.prep_dir(root))
+        path = run.run_dir(root, prep_dir)
+        result = RunDir(path).result(*required)
+        if result is not None:
+            out.append(FinishedRun(kind, run.shape, run.lw, run.replica, run.gamma, run.column, root, path, result))
+    return out
+
+
+def collect_results(spec: CampaignSpec, root, t_record: float | None = None):
     """Tidy table, one row per finished collapse of the campaign (pandas DataFrame;
-    :func:`postprocess.reports.collapse_table`: every fit recomputed from the runs' h.csv)."""
-    from postprocess.reports import collapse_table
+    :func:`postprocess.reports.tidy_collapses`: every fit recomputed from the runs' h.csv, on
+    the first ``t_record`` s of vibration when given)."""
+    from postprocess.reports import tidy_collapses
 
-    done = [row for row in campaign_status(spec, root) if row["kind"] == "collapse" and row["state"] == "done"]
-    return collapse_table(done, spec.name)
+    return tidy_collapses(finished(spec, root, "collapse"), spec.name, t_record=t_record)
 
 
 def write_report(spec: CampaignSpec, root, mc_table=None) -> Path:
@@ -54,10 +115,8 @@ def compare_campaigns(specs: list[CampaignSpec], out, roots: list | None = None)
         tidy = collect_results(spec, root)
         prep_wall: dict = {}
         if not tidy.empty:
-            for row in campaign_status(spec, root):
-                if row["kind"] == "prepare" and row["state"] == "done":
-                    wall = reports.run_cost_seconds(io.read_json(Path(row["run_dir"]) / "result.json"))
-                    prep_wall.setdefault(row["lw"], []).append(wall)
+            for prep in finished(spec, root, "prepare"):
+                prep_wall.setdefault(prep.lw, []).append(reports.run_cost_seconds(prep.result))
         campaigns.append({"name": spec.name, "settings": spec.settings(), "store": root, "f": spec.f, "tidy": tidy,
                           "prep_wall": prep_wall})
     if all(c["tidy"].empty for c in campaigns):  # refused before --out is made
