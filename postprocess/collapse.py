@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 from scipy import optimize, special, stats
 
-from .fits import Estimate, fit_proportional
+from .fits import Estimate, fit_proportional, linear_fit
 
 
 def stretched_exponential(t, tau, beta):
@@ -151,12 +151,8 @@ def fit_arrhenius(gamma, tau, f: float, level: float = 0.95) -> dict:
     one = fit_proportional(x, y, level)
     out = {"delta": one, "n": len(x)}
     if len(np.unique(x)) >= 3:
-        res = stats.linregress(x, y)
-        dof = len(x) - 2
-        out["free"] = {
-            "delta": _estimate(res.slope, res.stderr, dof, level),
-            "intercept": _estimate(res.intercept, res.intercept_stderr, dof, level),
-        }
+        free = linear_fit(x, y, level)
+        out["free"] = {"delta": free.slope, "intercept": free.intercept}
     return out
 
 

@@ -163,7 +163,7 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
     from dem.theory import PAPER
 
     from . import figures
-    from .fits import weighted_peak
+    from .fits import paper_peak
 
     rep = Path(rep)
     mc = read_mc_table(mc_table) if mc_table is not None else None  # before anything is rewritten
@@ -185,7 +185,7 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
     peak = None
     ok = shapes.dropna(subset=["delta_t50"])
     if len(ok) >= 3:
-        peak = weighted_peak(ok.lw.to_numpy(), ok.delta_t50.to_numpy(), window=1)
+        peak = paper_peak(ok.lw.to_numpy(), ok.delta_t50.to_numpy(), window=1)
     p0, dp = PAPER["peak_lw_experiment"]
     lines = [f"# Campaign {name}", "",
              f"{len(tidy)} collapses ({int(tidy.tau_censored.sum())} with τ censored, "
@@ -203,7 +203,8 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
               "", f"Paper: Δ of order 10, maximal at l/w = {p0:g} ± {dp:g} (experiment); τ from seconds to ~1000 s "
               "for Γ = 1.2–2.5.",
               "This campaign: peak of Δ (from t50, weighted average near the maximum) at "
-              + (f"l/w = {peak[0]:.3f} ± {peak[1]:.3f}." if peak else "— (fewer than 3 shapes)."), "",
+              + (f"l/w = {peak.value:.3f} ± {peak.value - peak.ci_low:.3f}" + ("." if peak.interior else f" ({peak.note}).")
+                 if peak else "— (fewer than 3 shapes)."), "",
               "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
     io.write_text(rep / "index.md", "\n".join(lines) + "\n")
     return rep

@@ -76,12 +76,99 @@ def test_aggregate_recovers_C_alpha_and_the_theory_peak(rng):
     assert np.allclose(table.phi_theory, table.phi_f_mean, rtol=0.01)
 
 
-def test_weighted_peak_is_the_weighted_mean_near_the_maximum():
+def test_the_paper_peak_is_the_y_weighted_mean_near_the_maximum():
     x = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7])
     y = np.array([1.0, 2.0, 5.0, 6.0, 5.0, 2.0, 1.0])
-    mean, sd = fits.weighted_peak(x, y, window=1)
-    assert mean == pytest.approx(0.4)
-    assert sd == pytest.approx(np.sqrt((5 * 0.01 + 5 * 0.01) / 16))
+    pk = fits.paper_peak(x, y, window=1)
+    sd = np.sqrt((5 * 0.01 + 5 * 0.01) / 16)
+    assert pk.value == pytest.approx(0.4) and pk.interior
+    assert (pk.ci_low, pk.ci_high) == pytest.approx((0.4 - sd, 0.4 + sd))
+    # a peak between grid points: pulled towards the higher neighbour, as a weighted mean is
+    y = 10 - 25 * (x - 0.37) ** 2
+    pk = fits.paper_peak(x, y, window=1)
+    assert pk.value == pytest.approx(np.sum(y[2:5] * x[2:5]) / np.sum(y[2:5])) and 0.3 < pk.value < 0.4
+    edge = fits.paper_peak(x, 2 * x + 1, window=1)  # a monotonic series has no interior maximum
+    assert not edge.interior and "end of the data" in edge.note
+
+
+def _fills(rng, x, peak, n=4, sd=0.4):
+    return [list(10 - 25 * (xi - peak) ** 2 + rng.normal(0, sd, n)) for xi in x]
+
+
+def test_the_bootstrap_peak_finds_a_known_maximum_and_covers_it():
+    x = np.round(np.arange(0.1, 0.75, 0.1), 3)
+    exact = fits.bootstrap_peak(x, [[10 - 25 * (xi - 0.37) ** 2] * 3 for xi in x], n_boot=50)
+    assert exact.value == pytest.approx(0.37, abs=1e-9) and exact.interior  # a parabola: its own vertex
+    assert exact.ci_low == pytest.approx(0.37) and exact.ci_high == pytest.approx(0.37)  # no spread, no width
+    covered = 0
+    for seed in range(60):
+        pk = fits.bootstrap_peak(x, _fills(np.random.default_rng(seed), x, 0.37), n_boot=200, seed=seed)
+        assert pk.interior and pk.ci_low <= pk.value <= pk.ci_high and pk.ci_high - pk.ci_low < 0.2
+        covered += pk.ci_low <= 0.37 <= pk.ci_high
+    # a percentile bootstrap over 4 fills is narrow (its resamples vary by about 3/4 of the fills'
+    # variance): 85 % of 150 seeds covered at 95 % nominal; a broken interval would cover few
+    assert 0.75 <= covered / 60 <= 1.0
+    again = fits.bootstrap_peak(x, _fills(np.random.default_rng(1), x, 0.37), n_boot=200, seed=1)
+    assert again == fits.bootstrap_peak(x, _fills(np.random.default_rng(1), x, 0.37), n_boot=200, seed=1)
+
+
+def test_the_bootstrap_peak_says_when_there_is_no_interior_maximum():
+    x = np.round(np.arange(0.1, 0.75, 0.1), 3)
+    rng = np.random.default_rng(3)
+    rising = fits.bootstrap_peak(x, [list(3 * xi + rng.normal(0, 0.05, 4)) for xi in x], n_boot=100)
+    assert not rising.interior and ("outside the data" in rising.note or "convex" in rising.note)
+    assert rising.resamples_without_maximum > 0.5
+    # the largest point inside, but between two dips: the parabola through the top five opens upwards
+    valley = fits.bootstrap_peak(x, [[v] for v in (0.0, 5.0, 1.0, 5.1, 1.0, 5.0, 0.0)], n_boot=20)
+    assert not valley.interior and "convex" in valley.note and np.isnan(valley.value)
+    with pytest.raises(ValueError, match="one non-empty group"):
+        fits.bootstrap_peak(x, [[1.0]] * 3)
+
+
+def test_the_trend_test_tells_a_monotonic_series_from_a_peaked_one():
+    x = np.repeat(np.round(np.arange(0.1, 0.75, 0.1), 3), 3)
+    rng = np.random.default_rng(5)
+    up = fits.trend(x, 1.0 + 4.0 * x + rng.normal(0, 0.1, x.size))
+    assert up.direction == "increasing" and up.slope.ci_low < 4.0 < up.slope.ci_high
+    assert fits.trend(x, 1.0 - 4.0 * x + rng.normal(0, 0.1, x.size)).direction == "decreasing"
+    flat = fits.trend(x, 10 - 25 * (x - 0.4) ** 2 + rng.normal(0, 0.1, x.size))  # symmetric about the middle
+    assert flat.direction == "none" and flat.slope.ci_low < 0 < flat.slope.ci_high
+
+
+def test_linear_fit_recovers_a_known_line_and_its_intervals_cover_it():
+    x = np.linspace(0.0, 1.0, 6)
+    exact = fits.linear_fit(x, 1.5 + 2.0 * x)
+    assert exact.slope.value == pytest.approx(2.0) and exact.intercept.value == pytest.approx(1.5)
+    assert exact.n == 6 and exact.residual_sd == pytest.approx(0, abs=1e-12)
+    slope = intercept = normal = 0
+    seeds = 2000
+    for seed in range(seeds):
+        fit = fits.linear_fit(x, 1.5 + 2.0 * x + np.random.default_rng(seed).normal(0, 0.3, x.size))
+        slope += fit.slope.ci_low <= 2.0 <= fit.slope.ci_high
+        intercept += fit.intercept.ci_low <= 1.5 <= fit.intercept.ci_high
+        normal += abs(fit.slope.value - 2.0) <= 1.96 * fit.slope.stderr
+    band = 3 * math.sqrt(0.95 * 0.05 / seeds)  # three binomial standard errors
+    assert abs(slope / seeds - 0.95) < band and abs(intercept / seeds - 0.95) < band
+    assert normal / seeds < 0.95 - band  # with 4 degrees of freedom a normal quantile would not do
+    with pytest.raises(ValueError, match="at least 3 points"):
+        fits.linear_fit([1.0, 2.0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="two distinct x"):
+        fits.linear_fit([1.0, 1.0, 1.0], [1.0, 2.0, 3.0])
+
+
+def test_the_power_law_recovers_a_known_exponent():
+    rng = np.random.default_rng(4)
+    n = np.repeat([4.4, 8.4, 16.2], 4)
+    t = 0.3 * n ** 1.25 * np.exp(rng.normal(0.0, 0.05, n.size))
+    fit = fits.power_law(n, t)
+    k = fit.exponent
+    assert fit.points == 12 and k.ci_low < 1.25 < k.ci_high and k.ci_high - k.ci_low < 0.2
+    assert abs(fit.prefactor - 0.3) < 0.05
+    exact = fits.power_law(n, 2.0 * n ** -0.5)
+    assert math.isclose(exact.exponent.value, -0.5, abs_tol=1e-12) and math.isclose(exact.prefactor, 2.0, rel_tol=1e-12)
+    assert fits.power_law([5.0, 5.0, 5.0], [1.0, 2.0, 3.0]).exponent is None  # one x: no exponent
+    assert fits.power_law([4.0, 8.0], [1.0, 2.0]).exponent is None  # two points: no interval
+    assert fits.power_law([4.0, 8.0, 16.0, -1.0, np.nan], [1.0, 2.0, 4.0, 1.0, 1.0]).points == 3
 
 
 def test_the_measured_peak_has_no_interval_with_fewer_than_3_replicas(rng):
