@@ -131,6 +131,130 @@ def shape_table(tidy, f: float):
 
 
 
+#: The measures of a tidy collapse table that :func:`fill_stats` summarises by default.
+FILL_MEASURES = ("t50", "tau_fit", "beta", "floor", "h_end_over_h0")
+
+
+def fill_stats(rows, measures=FILL_MEASURES) -> dict:
+    """``{measure}_mean`` and ``{measure}_sd`` over the fills in ``rows`` (a tidy collapse table's
+    rows; the t50s: the uncensored fills only, a censored t50 being a lower bound)."""
+    import numpy as np
+
+    out = {}
+    for m in measures:
+        v = (rows[~rows.t50_censored.astype(bool)][m] if m.startswith("t50") else rows[m]).dropna().astype(float)
+        out[f"{m}_mean"] = float(v.mean()) if len(v) else np.nan
+        out[f"{m}_sd"] = float(v.std(ddof=1)) if len(v) > 1 else np.nan
+    return out
+
+
+def group_difference(tidy, a: str, b: str, by: str = "column", measures=FILL_MEASURES):
+    """Per Gamma that group ``a`` has (``tidy[by] == a``): each group's fills, censored t50s and
+    :func:`fill_stats`, and ``a`` minus ``b`` of each measure with Welch's 95 % interval and p
+    (:func:`postprocess.fits.welch_difference`; t50: the uncensored fills only)."""
+    import pandas as pd
+
+    from .fits import welch_difference
+
+    rows = []
+    for g in sorted(set(tidy[tidy[by] == a].gamma)):
+        at = tidy[tidy.gamma == g]
+        row = {"gamma": g}
+        for name in (a, b):
+            group = at[at[by] == name]
+            row[f"{name}_fills"] = len(group)
+            row[f"{name}_t50_censored"] = int(group.t50_censored.sum())
+            row.update({f"{name}_{k}": v for k, v in fill_stats(group, measures).items()})
+        for m in measures:
+            keep = ~at.t50_censored.astype(bool) if m.startswith("t50") else True
+            w = welch_difference(*(at[(at[by] == name) & keep][m].dropna().astype(float) for name in (a, b)))
+            row.update({f"{m}_diff": w["diff"], f"{m}_diff_lo": w["lo"], f"{m}_diff_hi": w["hi"], f"{m}_diff_p": w["p"]})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def shape_family(label: str) -> str:
+    """The family of a run's shape label: "u", "c180k8" -> "c", "bent105" -> "bent", "z"."""
+    import re
+
+    return re.match(r"[a-z]+", label).group(0)
+
+
+#: The activation fits that :func:`activation` keeps of each :func:`shape_table` row.
+ACTIVATION_KEYS = ("collapses", "censored_t50", "slope_t50", "slope_t50_lo", "slope_t50_hi", "delta_t50",
+                   "delta_t50_lo", "delta_t50_hi", "slope_tau", "slope_tau_lo", "slope_tau_hi")
+
+
+def activation(tidy, f: float, by: str = "campaign"):
+    """Per group of ``tidy`` (its column ``by``), :func:`shape_table`'s activation fits over all its
+    collapses: Delta' from t50 (``slope_t50``, free intercept), Delta through the origin
+    (``delta_t50``) and Delta' from the fitted tau (``slope_tau``), each with its 95 % interval;
+    censored runs count as lower bounds.  One group per value of ``by`` (one l/w each)."""
+    import pandas as pd
+
+    rows = [{by: name, **shape_table(group, f).iloc[0][list(ACTIVATION_KEYS)].to_dict()}
+            for name, group in tidy.groupby(by, sort=False)]
+    return pd.DataFrame(rows)
+
+
+def fill_deltas(tidy, f: float):
+    """Per particle and fill (``shape``, ``lw``, ``replica``): Delta through the origin and the
+    free-intercept Delta' from that fill's t50s across Gamma, with 95 % intervals (censored runs
+    as lower bounds, :func:`postprocess.collapse.fit_arrhenius_censored`); NaN where the fill has
+    too few uncensored collapses (Delta needs 2, Delta' 3, at 2 Gammas or more)."""
+    import numpy as np
+    import pandas as pd
+
+    from .collapse import fit_arrhenius_censored
+
+    if "shape" not in tidy:
+        tidy = tidy.assign(shape="u")
+    rows = []
+    for (shape, lw, rep), g in tidy.groupby(["shape", "lw", "replica"]):
+        fit = fit_arrhenius_censored(g.gamma.to_numpy(), g.t50.to_numpy(), g.t50_censored.to_numpy(bool), f)
+        row = {"shape": shape, "lw": lw, "replica": rep, "collapses": len(g),
+               "censored_t50": int(g.t50_censored.sum())}
+        for key, est in (("delta", fit["origin"] and fit["origin"]["delta"]),
+                         ("slope", fit["free"] and fit["free"]["delta"])):
+            row[key], row[f"{key}_lo"], row[f"{key}_hi"] = (est.value, est.ci_low, est.ci_high) if est else (np.nan,) * 3
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def delta_maximum(tidy, f: float, shape: str = "u", window: int = 1, n_boot: int = 2000, seed: int = 0) -> dict:
+    """Where Delta(l/w) of one particle family is largest, and whether it rises or falls: over the
+    tidy collapses of ``shape`` at several l/w,
+
+    - ``paper``: :func:`postprocess.fits.paper_peak` of Delta (through the origin, every fill's
+      collapses together: :func:`shape_table`) against l/w, over the maximum and ``window``
+      neighbours each side;
+    - ``bootstrap``: :func:`postprocess.fits.bootstrap_peak` of the fills' own Delta
+      (:func:`fill_deltas`; the point at an l/w is their mean), a quadratic through the maximum
+      and ``window + 1`` neighbours each side, ``n_boot`` resamples of the fills (``seed``);
+    - ``trend``: :func:`postprocess.fits.trend` of the fills' Delta against l/w.
+
+    Returns ``{"paper": Peak, "bootstrap": Peak, "trend": Trend, "lw": [...]}``; l/w without a
+    finite Delta are left out (ValueError with fewer than 3 left)."""
+    import numpy as np
+
+    from .fits import bootstrap_peak, paper_peak, trend
+
+    if "shape" not in tidy:
+        tidy = tidy.assign(shape="u")
+    tidy = tidy[tidy["shape"] == shape]
+    per_lw = shape_table(tidy, f).dropna(subset=["delta_t50"]).sort_values("lw")
+    fills = fill_deltas(tidy, f).dropna(subset=["delta"])
+    lws = [lw for lw in per_lw.lw if (fills.lw == lw).any()]
+    if len(lws) < 3:
+        raise ValueError(f"delta_maximum needs Delta at 3 l/w or more, got {len(lws)}")
+    per_lw = per_lw[per_lw.lw.isin(lws)]
+    groups = [fills[fills.lw == lw].delta.to_list() for lw in lws]
+    flat = fills[fills.lw.isin(lws)]
+    return {"paper": paper_peak(per_lw.lw.to_numpy(), per_lw.delta_t50.to_numpy(), window),
+            "bootstrap": bootstrap_peak(np.asarray(lws, float), groups, window=window + 1, n_boot=n_boot, seed=seed),
+            "trend": trend(flat.lw.to_numpy(float), flat.delta.to_numpy(float)), "lw": lws}
+
+
 #: The columns of a Monte Carlo sweep's table.csv that a report draws beside the DEM columns.
 MC_COLUMNS = ("lw", "phi_f_mean", "N_mean")
 

@@ -4,7 +4,6 @@
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -27,17 +26,20 @@ def label(spec: dict) -> str:
 
 
 def main(root: str, out: str) -> None:
+    from dem.store import RunDir
     from postprocess.collapse import fit_arrhenius
     from postprocess.reports import run_cost_seconds
 
     rows = []
     for prep in sorted(Path(root).glob("prep-*")):
-        if not (prep / "result.json").exists():
+        p = RunDir(prep).result("column.restart")  # finished preparations only, their outputs checked
+        if p is None:
             continue
-        spec = json.loads((prep / "params.json").read_text())["spec"]
-        p = json.loads((prep / "result.json").read_text())
+        spec = RunDir(prep).params()["spec"]
         for c in sorted(prep.glob("collapse-*/result.json")):
-            r = json.loads(c.read_text())
+            r = RunDir(c.parent).result("h.csv")
+            if r is None:
+                continue
             rows.append({
                 "setting": label(spec), "gamma": r["gamma"], "t50": r["t50"], "tau": r["tau"],
                 "tau_fit": r["tau_fit"], "beta": r["beta"], "floor": r["floor"], "model": r["model"],

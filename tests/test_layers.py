@@ -7,7 +7,8 @@ The layers, lowest first (README, "Architecture"):
 1. geometry and the Monte Carlo computes (excluded_volume, entanglement, packing, study)
 2. postprocess (readers, fits, figures, reports): uses layers 0-1 only
 3. store (the job model), liggghts (decks, runner, stages), sweep, variants
-4. campaign (specs, tasks, drivers, reports)
+4. campaign (specs, tasks, drivers, reports), and postprocess.campaign_data (a campaign's finished
+   runs as the study scripts read them)
 5. the command line (cli_args, cli, column_cli, campaign_cli)
 """
 from __future__ import annotations
@@ -21,7 +22,7 @@ LAYERS = [
     ("dem.geometry", "dem.excluded_volume", "dem.entanglement", "dem.packing", "dem.study"),
     ("postprocess",),
     ("dem.store", "dem.liggghts", "dem.sweep", "dem.variants"),
-    ("dem.campaign",),
+    ("dem.campaign", "postprocess.campaign_data"),
     ("dem.cli_args", "dem.cli", "dem.column_cli", "dem.campaign_cli"),
 ]
 
@@ -36,11 +37,11 @@ def _modules() -> dict[str, Path]:
 
 
 def _layer(module: str) -> int | None:
-    """The layer of ``module``; None for the bare package ``dem`` (its __init__ holds only the version)."""
-    for k, prefixes in enumerate(LAYERS):
-        if any(module == p or module.startswith(p + ".") for p in prefixes):
-            return k
-    return None
+    """The layer of ``module`` (the longest prefix that names it decides); None for the bare
+    package ``dem`` (its __init__ holds only the version)."""
+    matches = [(len(p), k) for k, prefixes in enumerate(LAYERS) for p in prefixes
+               if module == p or module.startswith(p + ".")]
+    return max(matches)[1] if matches else None
 
 
 def _imports(name: str, path: Path, modules: dict) -> set[str]:

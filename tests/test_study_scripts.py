@@ -1,5 +1,5 @@
-"""The study scripts' own helpers (the scripts are not a package: loaded by path)."""
-import importlib.util
+"""The study scripts are thin callers of the package: their helpers are tested through the package
+API (postprocess.reports, postprocess.campaign_data); here, what a script does with bad input."""
 import math
 import sys
 from pathlib import Path
@@ -7,39 +7,27 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from postprocess.reports import group_difference, shape_family
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def load(relative):
-    """The script ``relative`` as a module; its directory goes on sys.path, as when it is run,
-    so that it can import its neighbours."""
-    path = ROOT / relative
-    if str(path.parent) not in sys.path:
-        sys.path.insert(0, str(path.parent))
-    spec = importlib.util.spec_from_file_location(path.stem, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_shape_labels_map_to_their_families():
-    family = load("studies/shapes/dem_compare.py").family
-    assert [family(x) for x in ("u", "c180k8", "bent105", "z")] == ["u", "c", "bent", "z"]
+    assert [shape_family(x) for x in ("u", "c180k8", "bent105", "z")] == ["u", "c", "bent", "z"]
 
 
-def test_column_comparison_leaves_censored_t50_out_of_the_means_and_differences():
+def test_a_group_difference_leaves_censored_t50_out_of_the_means_and_differences():
     import pandas as pd
 
     from postprocess.fits import welch_difference
 
-    columns = load("studies/fidelity2/columns.py")
     rows = []
     for column, t50s in (("big", [(2.0, False), (3.0, False), (10.0, True)]), ("small", [(1.0, False), (1.5, False)])):
         for rep, (t50, censored) in enumerate(t50s):
             rows.append({"column": column, "replica": rep, "gamma": 1.5, "t50": t50, "t50_censored": censored,
                          "tau_fit": t50 / 2, "beta": 0.7, "floor": 0.3, "h_end_over_h0": 0.4 + 0.01 * rep})
     rows.append({**rows[-1], "gamma": 3.0})  # the small column alone at a Gamma: not a row of the table
-    table = columns.summary(pd.DataFrame(rows), "big", "small")
+    table = group_difference(pd.DataFrame(rows), "big", "small", by="column")
     assert list(table.gamma) == [1.5]
     row = table.iloc[0]
     assert row.big_t50_censored == 1 and row.big_t50_mean == pytest.approx(2.5) and row.small_t50_mean == pytest.approx(1.25)
@@ -55,6 +43,8 @@ def test_column_comparison_leaves_censored_t50_out_of_the_means_and_differences(
     ("studies/fidelity2/analyse.py", ["missing.toml", "--out", "o"]),
     ("studies/fidelity2/hypotheses.py", ["missing.toml", "missing2.toml", "--out", "o"]),
     ("studies/fidelity/creep.py", ["missing.toml"]),
+    ("studies/fidelity2/thickness.py", ["missing.toml", "missing2.toml", "--out", "o"]),
+    ("studies/fidelity2/creep.py", ["missing.toml", "--out", "o"]),
 ])
 def test_a_study_script_given_a_missing_spec_says_so_in_one_line(script, args, tmp_path):
     import subprocess
@@ -73,18 +63,3 @@ def test_the_shape_comparison_given_no_report_says_so_in_one_line(tmp_path):
     assert out.returncode == 2, out.stderr
     assert out.stderr == "dem_compare.py: error: report nowhere: no collapses.csv (write it with `dem campaign report`)\n"
     assert list(tmp_path.iterdir()) == []
-
-
-def test_the_thickness_power_law_recovers_a_known_exponent():
-    power_law = load("studies/fidelity2/thickness.py").power_law
-    rng = np.random.default_rng(4)
-    n = np.repeat([4.4, 8.4, 16.2], 4)
-    t = 0.3 * n ** 1.25 * np.exp(rng.normal(0.0, 0.05, n.size))
-    fit = power_law(n, t)
-    assert fit["points"] == 12 and fit["k_lo"] < 1.25 < fit["k_hi"] and fit["k_hi"] - fit["k_lo"] < 0.2
-    assert abs(fit["c"] - 0.3) < 0.05
-    exact = power_law(n, 2.0 * n ** -0.5)
-    assert math.isclose(exact["k"], -0.5, abs_tol=1e-12) and math.isclose(exact["c"], 2.0, rel_tol=1e-12)
-    assert math.isnan(power_law([5.0, 5.0, 5.0], [1.0, 2.0, 3.0])["k"])  # one <N>: no exponent
-    assert math.isnan(power_law([4.0, 8.0], [1.0, 2.0])["k"])  # two points: no interval
-    assert power_law([4.0, 8.0, 16.0, -1.0, np.nan], [1.0, 2.0, 4.0, 1.0, 1.0])["points"] == 3

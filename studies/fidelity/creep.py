@@ -13,10 +13,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from dem.campaign import CampaignSpec, collect_results
 from postprocess.collapse import load_collapse
+from postprocess.fits import linear_fit
 
 WINDOWS = ((1.5, 2.33), (4.0, 8.33))
 
@@ -35,7 +35,7 @@ def main(paths: list[str]) -> None:
     for path in paths:
         spec = CampaignSpec.from_toml(path)
         for _, run in collect_results(spec, spec.root()).sort_values(["gamma", "replica"]).iterrows():
-            h, _ = load_collapse(run.run_dir)
+            h, _ = load_collapse(run.run_path)
             r = [creep_rate(h, lo, hi) for lo, hi in WINDOWS]
             print(f"| {spec.name} | {run.gamma:g} | {run.replica} | "
                   + " | ".join("—" if v is None else f"{v:.4f}" for v in r) + " |")
@@ -45,10 +45,9 @@ def main(paths: list[str]) -> None:
     g, y = np.array(gam), np.log(rate)
     for sel, label in ((g > 0, "all Γ"), (g >= 1.2, "Γ ≥ 1.2")):
         if sel.sum() >= 3 and len(np.unique(g[sel])) >= 2:
-            res = stats.linregress(1 / g[sel], y[sel])
-            q = stats.t.ppf(0.975, sel.sum() - 2) * res.stderr
-            print(f"\nΔ_creep ({label}, 1.5–2.33 s, {sel.sum()} runs): {-res.slope:.2f} "
-                  f"[{-res.slope - q:.2f}, {-res.slope + q:.2f}]")
+            slope = linear_fit(1 / g[sel], y[sel]).slope
+            print(f"\nΔ_creep ({label}, 1.5–2.33 s, {sel.sum()} runs): {-slope.value:.2f} "
+                  f"[{-slope.ci_high:.2f}, {-slope.ci_low:.2f}]")
 
 
 if __name__ == "__main__":

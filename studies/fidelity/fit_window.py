@@ -22,7 +22,7 @@ def main(paths: list[str]) -> None:
     for path in paths:
         spec = CampaignSpec.from_toml(path)
         for _, run in collect_results(spec, spec.root()).iterrows():
-            h, _ = load_collapse(run.run_dir)
+            h, _ = load_collapse(run.run_path)
             for end in (1.0, 1.5, 2.0, np.inf):
                 fit = collapse_fit(h[h.t <= end])
                 rows.append({"campaign": spec.name, "gamma": run.gamma, "window": end, "model": fit["model"],

@@ -2,7 +2,8 @@
 
 Usage: python studies/fidelity2/analyse.py SPEC.toml [--root STORE] --out DIR
 
-Writes into DIR:
+The runs are read through postprocess.campaign_data; every table names a run by its directory
+relative to the store.  Writes into DIR:
 - preparations.csv: per preparation the pour, the top-ups, the prepared height and aspect ratio,
   phi_f, <N>, the share of clumps at the surface, the shaking time and the cost;
 - preparation.png: phi(t), the centroid height and <N>(t) during the preparation (the DEM analogue
@@ -23,72 +24,26 @@ import numpy as np
 import pandas as pd
 
 from dem import io
-from dem.campaign import CampaignSpec, campaign_status
-from dem.liggghts.poses import column_entanglement, fit_poses
-from postprocess.collapse import load_collapse
+from dem.campaign import CampaignSpec
+from postprocess.campaign_data import (collapse_table, finished, frame_times, mean_entanglement, preparation_table,
+                                       template)
+from postprocess.collapse import collapse_series
 from postprocess.figures import pyplot, save_png
-from postprocess.reports import run_cost_seconds
-from postprocess.vtk import read_frame
-
-
-def template(run_dir: Path) -> np.ndarray:
-    """The clump's sphere centres in the body frame (m), from the run's clump.txt."""
-    return np.loadtxt(run_dir / "clump.txt", comments="#")[:, :3]
-
-
-def mean_entanglement(vtu: Path, shape, tmpl: np.ndarray, inside_radius: float | None = None) -> float:
-    """<N> of the bodies of one dump (pose fit, then the Monte Carlo kernel); with
-    ``inside_radius``, the mean over bodies whose centroid is within it of the axis."""
-    frame = read_frame(vtu)
-    if frame.n_bodies == 0:
-        return float("nan")
-    _, pos, quat, _ = fit_poses(frame.points, frame.atom_id, frame.body, tmpl)
-    ent = column_entanglement(shape, pos, quat)
-    N = np.asarray(ent.N)
-    if inside_radius is not None:
-        _, cen = frame.body_centroids()
-        N = N[np.hypot(cen[:, 0], cen[:, 1]) < inside_radius]
-    return float(N.mean()) if len(N) else float("nan")
-
-
-def surface_share(vtu: Path, spec, height: float) -> float:
-    """Share of clumps whose centroid lies within w/2 of the column's free surface (the tube
-    wall radius or the top at the prepared height 2 h_c)."""
-    _, cen = read_frame(vtu).body_centroids()
-    depth = np.minimum(spec.tube_diameter / 2 - np.hypot(cen[:, 0], cen[:, 1]), height - cen[:, 2])
-    return float(np.mean(depth < spec.w / 2))
-
-
-def frame_times(run_dir: Path, pattern: str, t0_step: int, dt: float) -> list[tuple[float, Path]]:
-    return sorted(((int(p.stem.split("_")[-1]) - t0_step) * dt, p) for p in run_dir.glob(pattern))
 
 
 def preparations(spec: CampaignSpec, root: Path, out: Path) -> pd.DataFrame:
-    rows, series = [], {}
-    for row in campaign_status(spec, root):
-        if row["kind"] != "prepare" or row["state"] != "done":
-            continue
-        d = Path(row["run_dir"])
-        res = io.read_json(d / "result.json")
-        cs = spec.column(row["lw"], row["replica"])
-        tmpl = template(d)
-        s = pd.read_csv(d / "prep_series.csv") if (d / "prep_series.csv").exists() else None
-        vib0 = res["vib_start_steps"][0] if res.get("vib_start_steps") else 0
-        N_t = [(t, mean_entanglement(p, cs.shape, tmpl)) for t, p in frame_times(d, "prep_frames/p_*.vtu", vib0, cs.dt)]
-        series[(row["lw"], row["replica"])] = (s, N_t)
-        cost = run_cost_seconds(res)  # every attempt of a resumed preparation
-        rows.append({
-            "lw": row["lw"], "replica": row["replica"], "seed": cs.seed, "bodies": res["bodies"],
-            "pour_count": res.get("bodies_inserted"), "topups": res.get("topups"),
-            "column_height_mm": 1e3 * res["column_height"], "target_mm": 1e3 * res["column_height_target"],
-            "height_ratio": res.get("height_ratio"), "aspect_ratio": res.get("aspect_ratio"),
-            "height_ok": res.get("height_ok"), "phi_f": res["phi_f"], "N_mean_dem": res["N_mean_dem"],
-            "surface_share": surface_share(d / "column.vtu", cs, res["column_height"]),
-            "t_shaken": res.get("t_shaken"), "sim_seconds": res["sim_seconds"], "wall_seconds": cost,
-            "core_s_per_sim_s": cost / res["sim_seconds"], "run_dir": str(d),
-        })
-    table = pd.DataFrame(rows)
+    """preparations.csv (:func:`~postprocess.campaign_data.preparation_table`) and the figure of
+    each preparation's phi(t), centroid height and <N>(t)."""
+    table = preparation_table(spec, root)
     io.write_csv(out / "preparations.csv", table)
+    series = {}
+    for run in finished(spec, root, "prepare"):
+        s = pd.read_csv(run.path / "prep_series.csv") if (run.path / "prep_series.csv").exists() else None
+        vib0 = run.result["vib_start_steps"][0] if run.result.get("vib_start_steps") else 0
+        tmpl = template(run.path)
+        N_t = [(t, mean_entanglement(p, run.column.shape, tmpl))
+               for t, p in frame_times(run.path, "prep_frames/p_*.vtu", vib0, run.column.dt)]
+        series[(run.lw, run.replica)] = (s, N_t)
     if series:
         preparation_figure(series, out)
     return table
@@ -162,35 +117,19 @@ def preparation_figure(series: dict, out: Path) -> None:
 
 
 def collapses(spec: CampaignSpec, root: Path, out: Path, n_every: int = 1) -> pd.DataFrame:
-    rows, curves = [], []
-    for row in campaign_status(spec, root):
-        if row["kind"] != "collapse" or row["state"] != "done":
-            continue
-        d = Path(row["run_dir"])
-        res = io.read_json(d / "result.json")
-        h, fit = load_collapse(d, "phase")
-        _, fit_m = load_collapse(d, "mean")
-        rec = {"campaign": spec.name, "lw": row["lw"], "replica": row["replica"], "gamma": row["gamma"],
-               "t_record": fit["t_record"], "h0_mm": 1e3 * res["h0"], "bodies": res["bodies"]}
-        for name, ft in (("phase", fit), ("mean", fit_m)):
-            for key in ("tau", "tau_fit", "beta", "floor", "t50", "model", "tau_censored"):
-                rec[f"{key}_{name}"] = ft[key]
-            rec[f"tau_lo_{name}"], rec[f"tau_hi_{name}"] = (ft["tau_ci"] or [None, None])
-        rec["max_phase_minus_mean"] = float(np.max(np.abs(h.h_phase_over_h0 - h.h_over_h0)))
-        rec["h_end_phase"] = float(h.h_phase_over_h0.iloc[-1])
-        rec["wall_seconds"] = run_cost_seconds(res)  # every attempt of a resumed run
-        rec["core_s_per_sim_s"] = rec["wall_seconds"] / res["sim_seconds"]
-        rows.append(rec)
-        cs = spec.column(row["lw"], row["replica"])
-        tm = io.read_json(d / "timing.json")
-        tmpl = template(d)
-        frames = frame_times(d, "frames/f_*.vtu", tm["t0_step"], tm["dt"])[::n_every]
-        for t, p in frames:
-            curves.append({"lw": row["lw"], "replica": row["replica"], "gamma": row["gamma"], "t": t,
-                           "N_mean": mean_entanglement(p, cs.shape, tmpl),
-                           "h_phase_over_h0": float(np.interp(t, h.t, h.h_phase_over_h0))})
-    table = pd.DataFrame(rows)
+    """collapses.csv (:func:`~postprocess.campaign_data.collapse_table`: both series) and, from
+    every ``n_every``-th frame, h/h0 and <N> against t (collapse_N.csv, collapse_N.png)."""
+    table = collapse_table(spec, root)
     io.write_csv(out / "collapses.csv", table)
+    curves = []
+    for run in finished(spec, root, "collapse"):
+        h = collapse_series(run.path)
+        tm = io.read_json(run.path / "timing.json")
+        tmpl = template(run.path)
+        for t, p in frame_times(run.path, "frames/f_*.vtu", tm["t0_step"], tm["dt"])[::n_every]:
+            curves.append({"lw": run.lw, "replica": run.replica, "gamma": run.gamma, "t": t,
+                           "N_mean": mean_entanglement(p, run.column.shape, tmpl),
+                           "h_phase_over_h0": float(np.interp(t, h.t, h.h_phase_over_h0))})
     if curves:
         cur = pd.DataFrame(curves)
         io.write_csv(out / "collapse_N.csv", cur)
@@ -245,7 +184,7 @@ def probes(folder: Path, out: Path) -> pd.DataFrame:
 
 def preparation_time_table(part1_csv: Path, coll: pd.DataFrame, probe_table: pd.DataFrame | None,
                            out: Path) -> pd.DataFrame:
-    """Medians of tau, beta, floor and t50 per Gamma against the preparation: Part I's 0.3 s and
+    """Medians of tau, beta, floor and t50 per Gamma against the preparation: the first fidelity study's 0.3 s and
     5 s (period average, 2.33 s records, poured to the target height before the shaking), the
     20 s probes (phase and mean, no top-up) and this study's 20 s with top-ups (both series)."""
     rows = []
@@ -287,12 +226,9 @@ def h_figure(coll: pd.DataFrame, spec: CampaignSpec, root: Path, probe_dir: Path
     plt = pyplot()
     import matplotlib.ticker
 
-    from postprocess.collapse import collapse_series
-
     gammas = sorted(set(coll.gamma))
     fig, axes = plt.subplots(1, len(gammas), figsize=(3.6 * len(gammas), 3.3), sharey=True, squeeze=False)
-    runs = {(r["replica"], r["gamma"]): r["run_dir"] for r in campaign_status(spec, root)
-            if r["kind"] == "collapse" and r["state"] == "done"}
+    runs = {(r.replica, r.gamma): r.path for r in finished(spec, root, "collapse")}
     for j, g in enumerate(gammas):
         ax = axes[0, j]
         if probe_dir is not None:
@@ -327,7 +263,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--frame-step", type=int, default=1, help="use every k-th collapse frame for <N>(t)")
     ap.add_argument("--probes", default=None, help="a folder of probe h(t) series to fit beside (shared/probes/...)")
-    ap.add_argument("--part1", default=None, help="Part I's collapses.csv of the preparation factor "
+    ap.add_argument("--part1", default=None, help="the first fidelity study's collapses.csv of the preparation factor "
                                                   "(docs/dem-fidelity/preparation/collapses.csv)")
     args = ap.parse_args(argv)
     spec = CampaignSpec.from_toml(args.spec)

@@ -22,6 +22,9 @@ import pandas as pd
 
 from dem import io
 from dem.liggghts.protocol import spec_of_record
+from dem.store import RunDir
+from postprocess.campaign_data import frame_times, mean_entanglement, template
+from postprocess.collapse import collapse_series
 from postprocess.contacts import ContactStatistics, contact_files, read_contact_dump
 from postprocess.figures import pyplot, save_png
 
@@ -99,11 +102,6 @@ def figures(table: pd.DataFrame, overlaps, out: Path) -> None:
 def frame_series(run_dir: Path) -> pd.DataFrame:
     """h/h0 (phase-sampled) and <N> (pose fit, then the Monte Carlo kernel) at each frame of a
     run, against t from the start of its vibration: for a kept tube, the preparation going on."""
-    from analyse import frame_times, mean_entanglement, template
-
-    from dem.store import RunDir
-    from postprocess.collapse import collapse_series
-
     tm = io.read_json(run_dir / "timing.json")
     prep = prepared_spec(run_dir)
     label = run_label(io.read_json(run_dir / "params.json"), prep)

@@ -1,4 +1,4 @@
-"""Fidelity study II, item 4 (ratcheting): the creep per cycle against Gamma and f, at matched heights.
+"""Fidelity study II (ratcheting): the creep per cycle against Gamma and f, at matched heights.
 
 Usage: python studies/fidelity2/creep.py SPEC.toml... [--root STORE] --out DIR
 
@@ -26,12 +26,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from dem import io
-from dem.campaign import CampaignSpec, campaign_status
+from dem.campaign import CampaignSpec
+from postprocess.campaign_data import finished
 from postprocess.collapse import CREEP_BANDS, collapse_series, creep_band, creep_rates
 from postprocess.figures import pyplot, save_png
+from postprocess.fits import linear_fit
 
 SERIES = "h_phase_over_h0"
 
@@ -39,17 +40,16 @@ SERIES = "h_phase_over_h0"
 def runs_table(specs: list[CampaignSpec], root_arg) -> pd.DataFrame:
     rows, seen = [], set()
     for spec in specs:
-        root = spec.root(root_arg)
-        for r in campaign_status(spec, root):
-            if r["kind"] != "collapse" or r["state"] != "done" or r["run_dir"] in seen:
+        for run in finished(spec, spec.root(root_arg), "collapse"):
+            if run.path in seen:  # a run two specs share counts once
                 continue
-            seen.add(r["run_dir"])
-            res = io.read_json(Path(r["run_dir"]) / "result.json")
-            h = collapse_series(r["run_dir"])
+            seen.add(run.path)
+            res = run.result
+            h = collapse_series(run.path)
             setting = ", ".join(f"{k}={v}" for k, v in (res.get("collapse_set") or {}).items()) or "protocol"
             for b in creep_rates(h.t.to_numpy(), h[SERIES].to_numpy(), res["f"]):
-                rows.append({"campaign": spec.name, "setting": setting, "fill": r["replica"] + 1,
-                             "gamma": r["gamma"], "f": res["f"], **b})
+                rows.append({"campaign": spec.name, "setting": setting, "fill": run.replica + 1,
+                             "gamma": run.gamma, "f": res["f"], **b})
     return pd.DataFrame(rows)
 
 
@@ -61,12 +61,11 @@ def fits(table: pd.DataFrame) -> pd.DataFrame:
     for (setting, f, band), grp in table.groupby(["setting", "f", "band"]):
         if grp.gamma.nunique() < 2 or len(grp) < 3:
             continue
-        fit = stats.linregress(1 / grp.gamma, grp.log_rate)
-        half = stats.t.ppf(0.975, len(grp) - 2) * fit.stderr
+        slope = linear_fit(1 / grp.gamma, grp.log_rate).slope
         by_gamma = grp.groupby("gamma").log_rate.mean()
         rows.append({"setting": setting, "f": f, "band": band, "runs": len(grp),
                      "gammas": ", ".join(f"{g:g}" for g in by_gamma.index),
-                     "delta_rate": -fit.slope, "delta_rate_lo": -fit.slope - half, "delta_rate_hi": -fit.slope + half,
+                     "delta_rate": -slope.value, "delta_rate_lo": -slope.ci_high, "delta_rate_hi": -slope.ci_low,
                      "rate_ratio_lowest_to_highest_gamma": float(np.exp(by_gamma.iloc[0] - by_gamma.iloc[-1]))})
     return pd.DataFrame(rows)
 

@@ -1,8 +1,8 @@
-"""Fidelity study II, item 4: each hypothesis against item 1's protocol on the same packings.
+"""Fidelity study II: each hypothesis against the study's protocol on the same packings.
 
 Usage: python studies/fidelity2/hypotheses.py BASE.toml HYP.toml... [--root STORE] --out DIR
 
-The hypothesis specs differ from BASE (item 1's protocol.toml) only by ``[collapse_overrides]``:
+The hypothesis specs differ from BASE (the protocol, protocol.toml) only by ``[collapse_overrides]``:
 their collapses restart BASE's preparations.  Each hypothesis collapse is paired with BASE's
 collapse of the same fill at the same Gamma, whose h(t) is cut to the hypothesis's record (s of
 vibration) and refitted, so that both fits see the same window.  Everything is the phase-sampled
@@ -27,7 +27,8 @@ import numpy as np
 import pandas as pd
 
 from dem import io
-from dem.campaign import CampaignSpec, campaign_status
+from dem.campaign import CampaignSpec
+from postprocess.campaign_data import finished
 from postprocess.collapse import collapse_fit, collapse_series
 from postprocess.figures import pyplot, save_png
 from postprocess.reports import run_cost_seconds
@@ -37,9 +38,8 @@ TIMES = (1.0, 3.0, 10.0)  # s of vibration at which h/h0 is tabled
 
 
 def collapse_runs(spec: CampaignSpec, root: Path) -> dict:
-    """{(replica, gamma): run_dir} of the spec's finished collapses."""
-    return {(r["replica"], r["gamma"]): Path(r["run_dir"]) for r in campaign_status(spec, root)
-            if r["kind"] == "collapse" and r["state"] == "done"}
+    """{(replica, gamma): FinishedRun} of the spec's finished collapses."""
+    return {(r.replica, r.gamma): r for r in finished(spec, root, "collapse")}
 
 
 def measures(h: pd.DataFrame, f: float, t_record: float) -> dict:
@@ -67,20 +67,20 @@ def pairs(base: CampaignSpec, hyps: list[CampaignSpec], root: Path) -> pd.DataFr
     base_runs = collapse_runs(base, root)
     rows = []
     for hyp in hyps:
-        for (rep, g), d in sorted(collapse_runs(hyp, root).items()):
+        for (rep, g), run in sorted(collapse_runs(hyp, root).items()):
             if (rep, g) not in base_runs:
                 continue
-            res = io.read_json(d / "result.json")
-            b = base_runs[(rep, g)]
-            h = collapse_series(d)
+            res, b = run.result, base_runs[(rep, g)]
+            h = collapse_series(run.path)
             t_rec = float(h.t.max())
             own = measures(h, res["f"], t_rec)
-            ref = measures(collapse_series(b), io.read_json(b / "result.json")["f"], t_rec)
+            ref = measures(collapse_series(b.path), b.result["f"], t_rec)
             cost = run_cost_seconds(res)
             row = {"hypothesis": hyp.name, "setting": ", ".join(f"{k}={v}" for k, v in res["collapse_set"].items()),
                    "replica": rep, "gamma": g, "f": res["f"], "stopped_early": res["stopped_early"],
                    "wall_seconds": cost, "core_s_per_sim_s": cost / res["sim_seconds"],
-                   "run_dir": str(d), "base_run_dir": str(b)}
+                   "run_dir": run.run_dir, "base_run_dir": b.run_dir, "run_path": str(run.path),
+                   "base_run_path": str(b.path)}
             row.update(own)
             row.update({f"base_{k}": v for k, v in ref.items()})
             rows.append(row)
@@ -143,7 +143,7 @@ def figure(table: pd.DataFrame, out: Path) -> None:
         for i, g in enumerate(gammas):
             ax = axes[i, j]
             for _, r in table[(table.hypothesis == name) & (table.gamma == g)].iterrows():
-                h, b = collapse_series(r.run_dir), collapse_series(r.base_run_dir)
+                h, b = collapse_series(r.run_path), collapse_series(r.base_run_path)
                 b = b[b.t <= h.t.max() + 1e-9]
                 ax.plot(b.t, b[SERIES], "--", color=f"C{int(r.replica)}", lw=0.9, alpha=0.6,
                         label=f"fill {int(r.replica) + 1}: protocol (30 Hz, history, μ 0.5)")
@@ -178,7 +178,7 @@ def cycles_figure(table: pd.DataFrame, out: Path) -> None:
     for j, g in enumerate(gammas):
         drawn = set()
         for _, r in freq[freq.gamma == g].iterrows():
-            h, b = collapse_series(r.run_dir), collapse_series(r.base_run_dir)
+            h, b = collapse_series(r.run_path), collapse_series(r.base_run_path)
             b = b[b.t <= h.t.max() + 1e-9]
             for i, scale in ((0, None), (1, 1.0)):
                 ax = axes[i, j]
@@ -219,7 +219,7 @@ def main(argv=None) -> int:
     if table.empty:
         print(json.dumps({"pairs": 0}))
         return 0
-    io.write_csv(out / "hypotheses.csv", table.drop(columns=["run_dir", "base_run_dir"]))
+    io.write_csv(out / "hypotheses.csv", table.drop(columns=["run_path", "base_run_path"]))
     io.write_csv(out / "hypotheses_summary.csv", summary(table))
     io.write_csv(out / "hypotheses_delta.csv", two_point_delta(table))
     figure(table, out)

@@ -1,9 +1,9 @@
-"""Fidelity study II, item 4: the wire thickness D/w. How the time to half height scales with the
+"""Fidelity study II: the wire thickness D/w. How the time to half height scales with the
 entanglement count across wires, and whether the Gamma dependence changes.
 
 Usage: python studies/fidelity2/thickness.py SPEC.toml SPEC.toml [...] [--root STORE] [--t-record S] --out DIR
 
-Each spec is item 1's protocol at one wire thickness (its own preparations); every collapse is
+Each spec is the study's protocol at one wire thickness (its own preparations); every collapse is
 refitted on the phase-sampled series cut to a common record (``--t-record`` s of vibration, by
 default the shortest record any spec asks for), at the Gammas that every spec has.
 
@@ -11,7 +11,7 @@ Writes into DIR:
 - thickness_collapses.csv: every collapse on the common window, with its wire's D/w and its own
   fill's <N> (the DEM poses after the preparation);
 - thickness.csv: per wire and Gamma, the fills, <N>, t50, tau, beta and the floor (mean and sd);
-  and per wire, Delta' (free intercept) from t50 with its 95 % interval (``columns.activation``);
+  and per wire, Delta' (free intercept) from t50 with its 95 % interval (postprocess.reports.activation);
 - thickness_fit.csv: per Gamma, the power law t50 = c <N>^k fitted over every fill of every wire
   (least squares in logs), k with its 95 % interval; censored t50 are left out and counted; the
   same for the data's first crossing of 0.5 (``k_data``...);
@@ -26,28 +26,24 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from columns import activation, collapses, common_record, fill_stats
-from scipy import stats
 
 from dem import io
 from dem.campaign import CampaignSpec
+from postprocess.campaign_data import shortest_record, tidy_table
 from postprocess.figures import pyplot, save_png
+from postprocess.fits import power_law
+from postprocess.reports import activation, fill_stats, for_writing
 
 MEASURES = ("N_mean_dem", "t50", "t50_data", "tau_fit", "beta", "floor")
 
 
-def power_law(n, t, level: float = 0.95) -> dict:
-    """Least squares of ln t = ln c + k ln n: ``k`` with its interval at ``level`` (Student t on the
-    slope's standard error; NaN with fewer than 3 points or one n), ``c`` and the points used."""
-    n, t = np.asarray(n, float), np.asarray(t, float)
-    ok = np.isfinite(n) & np.isfinite(t) & (n > 0) & (t > 0)
-    n, t = n[ok], t[ok]
-    if len(n) < 3 or np.ptp(n) == 0:
-        return {"points": int(len(n)), "k": np.nan, "k_lo": np.nan, "k_hi": np.nan, "c": np.nan}
-    fit = stats.linregress(np.log(n), np.log(t))
-    half = stats.t.ppf(0.5 + level / 2, len(n) - 2) * fit.stderr
-    return {"points": int(len(n)), "k": float(fit.slope), "k_lo": float(fit.slope - half),
-            "k_hi": float(fit.slope + half), "c": float(np.exp(fit.intercept))}
+def power_law_row(n, t) -> dict:
+    """The power law t = c n^k (:func:`postprocess.fits.power_law`) as a row: k with its 95 %
+    interval, c and the points used (NaN where there is no exponent)."""
+    fit = power_law(n, t)
+    k = fit.exponent
+    return {"points": fit.points, "k": np.nan if k is None else k.value, "k_lo": np.nan if k is None else k.ci_low,
+            "k_hi": np.nan if k is None else k.ci_high, "c": fit.prefactor}
 
 
 def wire_table(tidy: pd.DataFrame) -> pd.DataFrame:
@@ -118,10 +114,10 @@ def main(argv=None) -> int:
         ap.error(f"argument --t-record: must be a number > 0 s, got {args.t_record:g}")
     root = specs[0].root(args.root)
     out = io.ensure_writable_dir(args.out, option="--out")
-    t_record = args.t_record or min(common_record(s) for s in specs)
+    t_record = args.t_record or min(shortest_record(s) for s in specs)
     parts = []
     for s in specs:
-        tidy = collapses(s, root, t_record)
+        tidy = tidy_table(s, root, t_record).rename(columns={"campaign": "column"})
         if tidy.empty:
             print(json.dumps({"note": f"{s.name} has no finished collapses yet"}))
             return 0
@@ -132,17 +128,17 @@ def main(argv=None) -> int:
         ap.error("the specs' finished collapses share no Gamma")
     tidy = pd.concat(parts, ignore_index=True)
     tidy = tidy[tidy.gamma.isin(gammas)].reset_index(drop=True)
-    io.write_csv(out / "thickness_collapses.csv", tidy.drop(columns=["run_dir"]))
-    act = activation(tidy, specs[0].f)
+    io.write_csv(out / "thickness_collapses.csv", for_writing(tidy))
+    act = activation(tidy, specs[0].f, by="column")
     act["d_over_w"] = [float(tidy[tidy.column == c].d_over_w.iloc[0]) for c in act.column]
     table = wire_table(tidy).merge(act[["column", "slope_t50", "slope_t50_lo", "slope_t50_hi"]], on="column")
     io.write_csv(out / "thickness.csv", table)
     fits = []
     for g, at in tidy.groupby("gamma"):
         done = at[~at.t50_censored]
-        data = {f"{k}_data": v for k, v in power_law(done.N_mean_dem, done.t50_data).items()}
+        data = {f"{k}_data": v for k, v in power_law_row(done.N_mean_dem, done.t50_data).items()}
         fits.append({"gamma": g, "censored_left_out": int(at.t50_censored.sum()),
-                     **power_law(done.N_mean_dem, done.t50), **data})
+                     **power_law_row(done.N_mean_dem, done.t50), **data})
     fits = pd.DataFrame(fits)
     io.write_csv(out / "thickness_fit.csv", fits)
     figure(tidy, fits, act, t_record, out)

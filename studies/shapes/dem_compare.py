@@ -1,4 +1,4 @@
-"""The shape study's DEM half against its Monte Carlo half (issue 11, part 4).
+"""The shape study's DEM half against its Monte Carlo half.
 
 Usage: python studies/shapes/dem_compare.py REPORT_DIR --mc docs/shapes --out DIR
 
@@ -29,11 +29,7 @@ from dem import io
 from dem.errors import InputError
 from postprocess.figures import pyplot, save_png
 from postprocess.fits import welch_difference
-
-
-def family(label: str) -> str:
-    """The family of a DEM run's shape label: "u", "c180k8" -> "c", "bent105" -> "bent", "z"."""
-    return re.match(r"[a-z]+", label).group(0)
+from postprocess.reports import shape_family
 
 
 def mc_members(collapses: pd.DataFrame, mc_dir: Path) -> pd.DataFrame:
@@ -42,7 +38,7 @@ def mc_members(collapses: pd.DataFrame, mc_dir: Path) -> pd.DataFrame:
     length, the u's at l/w 0.4); z at l/w (nearest grid point, within 0.01)."""
     rows = []
     for label, lw in sorted(set(zip(collapses["shape"], collapses.lw))):
-        fam = family(label)
+        fam = shape_family(label)
         number = re.match(r"[a-z]+([0-9.]+)?", label).group(1)
         if fam in ("u", "bent"):
             t = pd.read_csv(mc_dir / "bent" / "table.csv")
@@ -149,7 +145,7 @@ def main(argv=None) -> int:
     if not table_path.is_file():
         raise InputError(f"report {args.report}: no collapses.csv (write it with `dem campaign report`)")
     collapses = pd.read_csv(table_path)
-    collapses = collapses.assign(family=collapses["shape"].map(family))
+    collapses = collapses.assign(family=collapses["shape"].map(shape_family))
     mc = mc_members(collapses, Path(args.mc))
     out = io.ensure_writable_dir(args.out, option="--out")
     table = compare(collapses, mc)

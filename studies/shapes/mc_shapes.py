@@ -1,4 +1,4 @@
-"""Issue 11, part 4 (Monte Carlo): which planar bent rod entangles best by the random contact model?
+"""The shape study (Monte Carlo): which planar bent rod entangles best by the random contact model?
 
 Four families, 3 replicas each, the paper's packing algorithm as written (translations
 only; the defaults of ``dem mc sweep``), seed 2012, 2,000,000 excluded-volume samples per
