@@ -35,6 +35,55 @@ def save_png(fig, path, dpi: int = 120) -> Path:
     return path
 
 
+def plot_excluded_volume(ax, x, v_e, v_e_stderr, xlabel: str = "l/w") -> None:
+    """Fig. 2b inset: the excluded volume v_e / D^3 against ``x``, with bars of 2 standard errors."""
+    ax.errorbar(x, v_e, yerr=2 * np.asarray(v_e_stderr, float), fmt="o", ms=4, mfc="white",
+                label="Monte Carlo (±2 se)")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(r"$v_e$ / $D^3$")
+
+
+def plot_packing_fraction(ax, x, table, xlabel: str = "l/w") -> None:
+    """Fig. 2b: phi_f (from the pile height) and phi of the bulk slab against ``x``, mean and sd
+    over the replicas (``table``: a sweep's columns phi_f_mean, phi_f_sd, phi_bulk_mean, phi_bulk_sd)."""
+    ax.errorbar(x, table.phi_f_mean, yerr=table.phi_f_sd, fmt="o", ms=4, mfc="white", label=r"$\phi_f$ (pile height)")
+    ax.errorbar(x, table.phi_bulk_mean, yerr=table.phi_bulk_sd, fmt="s", ms=3, alpha=0.6, label=r"$\phi$ bulk slab")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(r"$\phi_f$")
+
+
+def plot_pn(ax, hists: dict, label=lambda v: f"{v:.3g}", ms: float = 1.5, fontsize: float = 5) -> None:
+    """Fig. 5a: P(N) of each member (``hists``: {member: {N: count}}, in order), shifted up by 0.2
+    each, the first on top, each labelled ``label(member)`` at its right end."""
+    keys = list(hists)
+    for k, v in enumerate(keys):
+        h = hists[v]
+        n = np.arange(0, max(h) + 1) if h else np.arange(1)
+        c = np.array([h.get(int(i), 0) for i in n], float)
+        p = c / c.sum() if c.sum() else c
+        off = (len(keys) - 1 - k) * 0.2
+        ax.plot(n, p + off, "o-", lw=0.8, ms=ms)
+        ax.text(n[-1] + 0.3, off, label(v), fontsize=fontsize, va="bottom")
+    ax.set_xlabel("N")
+
+
+def plot_entanglements(ax, x, table, theory_label: str = "", xlabel: str = "l/w"):
+    """Fig. 5b: <N> (mean and sd over the replicas) and, on a second axis that is returned, the
+    number density rho against ``x``; the theory lines where ``table`` has N_theory (labelled
+    ``theory_label``) and rho_theory."""
+    ax.errorbar(x, table.N_mean, yerr=table.N_sd, fmt="o", ms=4, mfc="white", color="C0", label=r"$\langle N\rangle$")
+    if "N_theory" in table:
+        ax.plot(x, table.N_theory, "-", color="C0", label=theory_label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(r"$\langle N\rangle$", color="C0")
+    ax2 = ax.twinx()
+    ax2.plot(x, table.rho, "s", ms=3, color="C3", mfc="white", label=r"$\rho$ measured")
+    if "rho_theory" in table:
+        ax2.plot(x, table.rho_theory, "-", color="C3", label=r"$\rho = C/v_e$")
+    ax2.set_ylabel(r"$\rho$ / $D^{-3}$", color="C3")
+    return ax2
+
+
 def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[Path]:
     """Write the five PNGs into ``out``; returns their paths."""
     plt = pyplot()
@@ -45,9 +94,7 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
 
     # Fig. 2b inset: excluded volume
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
-    ax.errorbar(lw, table.v_e, yerr=2 * table.v_e_stderr, fmt="o", ms=4, mfc="white", label="Monte Carlo (±2 se)")
-    ax.set_xlabel("l/w")
-    ax.set_ylabel(r"$v_e$ / $D^3$")
+    plot_excluded_volume(ax, lw, table.v_e, table.v_e_stderr)
     ax.set_title("Excluded volume (Fig. 2b inset)")
     ax.legend(frameon=False)
     fig.tight_layout()
@@ -56,14 +103,11 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
 
     # Fig. 2b: packing fraction and the random contact model
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
-    ax.errorbar(lw, table.phi_f_mean, yerr=table.phi_f_sd, fmt="o", ms=4, mfc="white", label=r"$\phi_f$ (pile height)")
-    ax.errorbar(lw, table.phi_bulk_mean, yerr=table.phi_bulk_sd, fmt="s", ms=3, alpha=0.6, label=r"$\phi$ bulk slab")
+    plot_packing_fraction(ax, lw, table)
     if "C" in fits:
         C = fits["C"]["value"]
         ax.plot(lw, C * table.v_p / table.v_e, "k-", label=f"RCM, C = {C:.2f} ± {fits['C']['ci_high'] - C:.2f}")
         ax.plot(lw, paper["C"][0] * table.v_p / table.v_e, "k:", label=f"RCM, paper C = {paper['C'][0]}")
-    ax.set_xlabel("l/w")
-    ax.set_ylabel(r"$\phi_f$")
     ax.set_title("Final packing fraction (Fig. 2b)")
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
@@ -72,16 +116,7 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
 
     # Fig. 5a: P(N), shifted vertically
     fig, ax = plt.subplots(figsize=(4.5, 6))
-    keys = sorted(hist)
-    for k, v in enumerate(keys):
-        h = hist[v]
-        n = np.arange(0, max(h) + 1) if h else np.arange(1)
-        c = np.array([h.get(int(i), 0) for i in n], float)
-        p = c / c.sum() if c.sum() else c
-        off = (len(keys) - 1 - k) * 0.2
-        ax.plot(n, p + off, "o-", lw=0.8, ms=1.5)
-        ax.text(n[-1] + 0.3, off, f"{v:.3g}", fontsize=5, va="bottom")
-    ax.set_xlabel("N")
+    plot_pn(ax, {v: hist[v] for v in sorted(hist)})
     ax.set_ylabel("P(N) (shifted; l/w increases downward)")
     ax.set_title("Entanglement number (Fig. 5a)")
     fig.tight_layout()
@@ -90,17 +125,9 @@ def sweep_figures(out: Path, table, hist: dict, fits: dict, spec: dict) -> list[
 
     # Fig. 5b: <N> and rho with the theory
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
-    ax.errorbar(lw, table.N_mean, yerr=table.N_sd, fmt="o", ms=4, mfc="white", color="C0", label=r"$\langle N\rangle$")
-    if "N_theory" in table:
-        a = fits["alpha"]
-        ax.plot(lw, table.N_theory, "-", color="C0", label=fr"theory, $\alpha$ = {a['value']:.2f} ± {a['ci_high'] - a['value']:.2f}")
-    ax.set_xlabel("l/w")
-    ax.set_ylabel(r"$\langle N\rangle$", color="C0")
-    ax2 = ax.twinx()
-    ax2.plot(lw, table.rho, "s", ms=3, color="C3", mfc="white", label=r"$\rho$ measured")
-    if "rho_theory" in table:
-        ax2.plot(lw, table.rho_theory, "-", color="C3", label=r"$\rho = C/v_e$")
-    ax2.set_ylabel(r"$\rho$ / $D^{-3}$", color="C3")
+    a = fits.get("alpha")
+    ax2 = plot_entanglements(ax, lw, table, fr"theory, $\alpha$ = {a['value']:.2f} ± {a['ci_high'] - a['value']:.2f}"
+                             if "N_theory" in table else "")
     ax.legend(frameon=False, fontsize=8, loc="upper left")
     ax2.legend(frameon=False, fontsize=8, loc="center right")
     ax.set_title("Entanglements and number density (Fig. 5b)")

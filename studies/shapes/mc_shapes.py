@@ -43,7 +43,8 @@ from dem import theory
 from dem.geometry import family_shape, shape_spec
 from dem.sweep import SweepSpec, lw_key, parse_lw, run_sweep
 from postprocess import fits
-from postprocess.figures import pyplot, save_png
+from postprocess.figures import (plot_entanglements, plot_excluded_volume, plot_packing_fraction, plot_pn, pyplot,
+                                 save_png)
 
 SEED = 2012
 SAMPLES = 2_000_000
@@ -323,12 +324,10 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
     paths = []
 
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
-    ax.errorbar(x, t.v_e, yerr=2 * t.v_e_stderr, fmt="o", ms=4, mfc="white", label="Monte Carlo (±2 se)")
+    plot_excluded_volume(ax, x, t.v_e, t.v_e_stderr, xlabel)
     ax.plot(f["peak_theory"]["curve"]["angle"],
             np.polyval(f["peak_theory"]["v_e_poly"], f["peak_theory"]["curve"]["angle"]), "k-", lw=0.8,
             label="weighted polynomial")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(r"$v_e$ / $D^3$")
     ax.set_title(f"Fig. 2b inset: {what}", fontsize=8)
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
@@ -336,12 +335,9 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
     save_png(fig, paths[-1])
 
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
-    ax.errorbar(x, t.phi_f_mean, yerr=t.phi_f_sd, fmt="o", ms=4, mfc="white", label=r"$\phi_f$ (pile height)")
-    ax.errorbar(x, t.phi_bulk_mean, yerr=t.phi_bulk_sd, fmt="s", ms=3, alpha=0.6, label=r"$\phi$ bulk slab")
+    plot_packing_fraction(ax, x, t, xlabel)
     C = f["C"]
     ax.plot(x, t.phi_theory, "k-", label=f"RCM, C = {C['value']:.2f} [{C['ci_low']:.2f}, {C['ci_high']:.2f}]")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(r"$\phi_f$")
     ax.set_title(f"Fig. 2b: {what}", fontsize=8)
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
@@ -349,14 +345,7 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
     save_png(fig, paths[-1])
 
     fig, ax = plt.subplots(figsize=(4.5, 5))
-    for k, a in enumerate(x):
-        h = res["hist"][a]
-        n = np.arange(0, max(h) + 1)
-        c = np.array([h.get(int(i), 0) for i in n], float)
-        off = (len(x) - 1 - k) * 0.2
-        ax.plot(n, c / c.sum() + off, "o-", lw=0.8, ms=2)
-        ax.text(n[-1] + 0.3, off, f"{a:g}°", fontsize=6, va="bottom")
-    ax.set_xlabel("N")
+    plot_pn(ax, {a: res["hist"][a] for a in x}, label=lambda a: f"{a:g}°", ms=2, fontsize=6)
     ax.set_ylabel("P(N) (shifted; the angle increases downward)")
     ax.set_title(f"Fig. 5a: {what}", fontsize=8)
     fig.tight_layout()
@@ -365,15 +354,8 @@ def angle_figures(res: dict, ref_u: dict, docs: Path, tag: str = "") -> list[Pat
 
     fig, ax = plt.subplots(figsize=(4.5, 4.0))
     a = f["alpha"]
-    ax.errorbar(x, t.N_mean, yerr=t.N_sd, fmt="o", ms=4, mfc="white", color="C0", label=r"$\langle N\rangle$")
-    ax.plot(x, t.N_theory, "-", color="C0",
-            label=fr"theory, $\alpha$ = {a['value']:.2f} [{a['ci_low']:.2f}, {a['ci_high']:.2f}]")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(r"$\langle N\rangle$", color="C0")
-    ax2 = ax.twinx()
-    ax2.plot(x, t.rho, "s", ms=3, color="C3", mfc="white", label=r"$\rho$ measured")
-    ax2.plot(x, t.rho_theory, "-", color="C3", label=r"$\rho = C/v_e$")
-    ax2.set_ylabel(r"$\rho$ / $D^{-3}$", color="C3")
+    ax2 = plot_entanglements(ax, x, t, fr"theory, $\alpha$ = {a['value']:.2f} [{a['ci_low']:.2f}, {a['ci_high']:.2f}]",
+                             xlabel)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     fig.legend(h1 + h2, l1 + l2, frameon=False, fontsize=7, loc="lower center", ncol=2)
