@@ -24,30 +24,33 @@ def run_cost_seconds(record: dict) -> float:
     return math.nan if value is None else float(value)
 
 
-def collapse_table(runs, campaign: str, t_record: float | None = None):
-    """Tidy table, one row per finished collapse (pandas DataFrame).  ``runs``: dicts with
-    ``lw``, ``replica``, ``gamma`` and ``run_dir`` of finished collapse runs; ``campaign``: their
-    campaign's name; ``t_record`` (s of vibration): fit every record cut there (a common window
-    for campaigns whose records differ in length).
+def tidy_collapses(runs, campaign: str, t_record: float | None = None):
+    """Tidy table, one row per finished collapse (pandas DataFrame).  ``runs``: finished collapse
+    runs (:class:`dem.campaign.report.FinishedRun`: ``shape``, ``lw``, ``replica``, ``gamma``,
+    ``result``, ``path`` and ``run_dir``, the directory relative to its store); ``campaign``:
+    their campaign's name; ``t_record`` (s of vibration): fit every record cut there (a common
+    window for campaigns whose records differ in length).
 
     The fit is recomputed from each run's ``h.csv`` with the current code (t
     from the start of the vibration), so a report never mixes fit versions.
     ``t50_censored``: the column had not fallen to half height by the end of
     its record (``t50`` is then that record's length, a lower bound). ``t50`` is read from the
-    fitted curve; ``t50_data`` is the data's first crossing of 0.5.
+    fitted curve; ``t50_data`` is the data's first crossing of 0.5.  ``run_dir`` names the run
+    relative to its store (what a written table says); ``run_path`` is where it is now, for
+    reading it back (:func:`for_writing` drops it).
     """
     import pandas as pd
 
     from .collapse import load_collapse
 
     rows = []
-    for row in runs:
-        res = io.read_json(Path(row["run_dir"]) / "result.json")
-        h, fit = load_collapse(row["run_dir"], t_record=t_record)
+    for run in runs:
+        res = run.result
+        h, fit = load_collapse(run.path, t_record=t_record)
         censored = fit["t50"] is None
         rows.append({
-            "campaign": campaign, "shape": row.get("shape", "u"), "lw": row["lw"], "replica": row["replica"],
-            "gamma": row["gamma"], "f": res["f"],
+            "campaign": campaign, "shape": run.shape, "lw": run.lw, "replica": run.replica,
+            "gamma": run.gamma, "f": res["f"],
             "tau": fit["tau"], "tau_fit": fit["tau_fit"], "tau_censored": fit["tau_censored"],
             "tau_lower_bound": fit["tau_lower_bound"], "beta": fit["beta"], "floor": fit["floor"],
             "model": fit["model"], "t50": fit["t_record"] if censored else fit["t50"], "t50_censored": censored,
@@ -56,9 +59,15 @@ def collapse_table(runs, campaign: str, t_record: float | None = None):
             "bodies": res["bodies"], "lost_bodies": res["lost_bodies"], "N_mean_dem": res["N_mean_dem"],
             "h0": res["h0"], "h_end": float(h.h_phase_over_h0.iloc[-1]) * res["h0"], "sim_seconds": res["sim_seconds"],
             "wall_seconds": run_cost_seconds(res),
-            "run_dir": row["run_dir"],
+            "run_dir": run.run_dir, "run_path": str(run.path),
         })
     return pd.DataFrame(rows)
+
+
+def for_writing(table):
+    """``table`` as it is written: without ``run_path`` (where the runs are on this machine);
+    ``run_dir`` (relative to the store) names them."""
+    return table.drop(columns=[c for c in ("run_path",) if c in table])
 
 
 def fmt(v, p: int = 2) -> str:
@@ -122,6 +131,130 @@ def shape_table(tidy, f: float):
 
 
 
+#: The measures of a tidy collapse table that :func:`fill_stats` summarises by default.
+FILL_MEASURES = ("t50", "tau_fit", "beta", "floor", "h_end_over_h0")
+
+
+def fill_stats(rows, measures=FILL_MEASURES) -> dict:
+    """``{measure}_mean`` and ``{measure}_sd`` over the fills in ``rows`` (a tidy collapse table's
+    rows; the t50s: the uncensored fills only, a censored t50 being a lower bound)."""
+    import numpy as np
+
+    out = {}
+    for m in measures:
+        v = (rows[~rows.t50_censored.astype(bool)][m] if m.startswith("t50") else rows[m]).dropna().astype(float)
+        out[f"{m}_mean"] = float(v.mean()) if len(v) else np.nan
+        out[f"{m}_sd"] = float(v.std(ddof=1)) if len(v) > 1 else np.nan
+    return out
+
+
+def group_difference(tidy, a: str, b: str, by: str = "column", measures=FILL_MEASURES):
+    """Per Gamma that group ``a`` has (``tidy[by] == a``): each group's fills, censored t50s and
+    :func:`fill_stats`, and ``a`` minus ``b`` of each measure with Welch's 95 % interval and p
+    (:func:`postprocess.fits.welch_difference`; t50: the uncensored fills only)."""
+    import pandas as pd
+
+    from .fits import welch_difference
+
+    rows = []
+    for g in sorted(set(tidy[tidy[by] == a].gamma)):
+        at = tidy[tidy.gamma == g]
+        row = {"gamma": g}
+        for name in (a, b):
+            group = at[at[by] == name]
+            row[f"{name}_fills"] = len(group)
+            row[f"{name}_t50_censored"] = int(group.t50_censored.sum())
+            row.update({f"{name}_{k}": v for k, v in fill_stats(group, measures).items()})
+        for m in measures:
+            keep = ~at.t50_censored.astype(bool) if m.startswith("t50") else True
+            w = welch_difference(*(at[(at[by] == name) & keep][m].dropna().astype(float) for name in (a, b)))
+            row.update({f"{m}_diff": w["diff"], f"{m}_diff_lo": w["lo"], f"{m}_diff_hi": w["hi"], f"{m}_diff_p": w["p"]})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def shape_family(label: str) -> str:
+    """The family of a run's shape label: "u", "c180k8" -> "c", "bent105" -> "bent", "z"."""
+    import re
+
+    return re.match(r"[a-z]+", label).group(0)
+
+
+#: The activation fits that :func:`activation` keeps of each :func:`shape_table` row.
+ACTIVATION_KEYS = ("collapses", "censored_t50", "slope_t50", "slope_t50_lo", "slope_t50_hi", "delta_t50",
+                   "delta_t50_lo", "delta_t50_hi", "slope_tau", "slope_tau_lo", "slope_tau_hi")
+
+
+def activation(tidy, f: float, by: str = "campaign"):
+    """Per group of ``tidy`` (its column ``by``), :func:`shape_table`'s activation fits over all its
+    collapses: Delta' from t50 (``slope_t50``, free intercept), Delta through the origin
+    (``delta_t50``) and Delta' from the fitted tau (``slope_tau``), each with its 95 % interval;
+    censored runs count as lower bounds.  One group per value of ``by`` (one l/w each)."""
+    import pandas as pd
+
+    rows = [{by: name, **shape_table(group, f).iloc[0][list(ACTIVATION_KEYS)].to_dict()}
+            for name, group in tidy.groupby(by, sort=False)]
+    return pd.DataFrame(rows)
+
+
+def fill_deltas(tidy, f: float):
+    """Per particle and fill (``shape``, ``lw``, ``replica``): Delta through the origin and the
+    free-intercept Delta' from that fill's t50s across Gamma, with 95 % intervals (censored runs
+    as lower bounds, :func:`postprocess.collapse.fit_arrhenius_censored`); NaN where the fill has
+    too few uncensored collapses (Delta needs 2, Delta' 3, at 2 Gammas or more)."""
+    import numpy as np
+    import pandas as pd
+
+    from .collapse import fit_arrhenius_censored
+
+    if "shape" not in tidy:
+        tidy = tidy.assign(shape="u")
+    rows = []
+    for (shape, lw, rep), g in tidy.groupby(["shape", "lw", "replica"]):
+        fit = fit_arrhenius_censored(g.gamma.to_numpy(), g.t50.to_numpy(), g.t50_censored.to_numpy(bool), f)
+        row = {"shape": shape, "lw": lw, "replica": rep, "collapses": len(g),
+               "censored_t50": int(g.t50_censored.sum())}
+        for key, est in (("delta", fit["origin"] and fit["origin"]["delta"]),
+                         ("slope", fit["free"] and fit["free"]["delta"])):
+            row[key], row[f"{key}_lo"], row[f"{key}_hi"] = (est.value, est.ci_low, est.ci_high) if est else (np.nan,) * 3
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def delta_maximum(tidy, f: float, shape: str = "u", window: int = 1, n_boot: int = 2000, seed: int = 0) -> dict:
+    """Where Delta(l/w) of one particle family is largest, and whether it rises or falls: over the
+    tidy collapses of ``shape`` at several l/w,
+
+    - ``paper``: :func:`postprocess.fits.paper_peak` of Delta (through the origin, every fill's
+      collapses together: :func:`shape_table`) against l/w, over the maximum and ``window``
+      neighbours each side;
+    - ``bootstrap``: :func:`postprocess.fits.bootstrap_peak` of the fills' own Delta
+      (:func:`fill_deltas`; the point at an l/w is their mean), a quadratic through the maximum
+      and ``window + 1`` neighbours each side, ``n_boot`` resamples of the fills (``seed``);
+    - ``trend``: :func:`postprocess.fits.trend` of the fills' Delta against l/w.
+
+    Returns ``{"paper": Peak, "bootstrap": Peak, "trend": Trend, "lw": [...]}``; l/w without a
+    finite Delta are left out (ValueError with fewer than 3 left)."""
+    import numpy as np
+
+    from .fits import bootstrap_peak, paper_peak, trend
+
+    if "shape" not in tidy:
+        tidy = tidy.assign(shape="u")
+    tidy = tidy[tidy["shape"] == shape]
+    per_lw = shape_table(tidy, f).dropna(subset=["delta_t50"]).sort_values("lw")
+    fills = fill_deltas(tidy, f).dropna(subset=["delta"])
+    lws = [lw for lw in per_lw.lw if (fills.lw == lw).any()]
+    if len(lws) < 3:
+        raise ValueError(f"delta_maximum needs Delta at 3 l/w or more, got {len(lws)}")
+    per_lw = per_lw[per_lw.lw.isin(lws)]
+    groups = [fills[fills.lw == lw].delta.to_list() for lw in lws]
+    flat = fills[fills.lw.isin(lws)]
+    return {"paper": paper_peak(per_lw.lw.to_numpy(), per_lw.delta_t50.to_numpy(), window),
+            "bootstrap": bootstrap_peak(np.asarray(lws, float), groups, window=window + 1, n_boot=n_boot, seed=seed),
+            "trend": trend(flat.lw.to_numpy(float), flat.delta.to_numpy(float)), "lw": lws}
+
+
 #: The columns of a Monte Carlo sweep's table.csv that a report draws beside the DEM columns.
 MC_COLUMNS = ("lw", "phi_f_mean", "N_mean")
 
@@ -147,19 +280,19 @@ def read_mc_table(path):
 
 def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: int, mc_table=None) -> Path:
     """A campaign's report in the directory ``rep``: collapses.parquet/.csv (``tidy``, from
-    :func:`collapse_table`), shapes.csv (:func:`shape_table`), figures and index.md.  ``name``,
+    :func:`tidy_collapses`), shapes.csv (:func:`shape_table`), figures and index.md.  ``name``,
     ``preset``, ``f``, ``gammas``, ``replicas``: the campaign's, for the text; ``mc_table``: a
     Monte Carlo sweep's table.csv to show beside the DEM columns."""
 
     from dem.theory import PAPER
 
     from . import figures
-    from .fits import weighted_peak
+    from .fits import paper_peak
 
     rep = Path(rep)
     mc = read_mc_table(mc_table) if mc_table is not None else None  # before anything is rewritten
-    io.write_with(rep / "collapses.parquet", lambda tmp: tidy.to_parquet(tmp, index=False))
-    io.write_csv(rep / "collapses.csv", tidy)
+    io.write_with(rep / "collapses.parquet", lambda tmp: for_writing(tidy).to_parquet(tmp, index=False))
+    io.write_csv(rep / "collapses.csv", for_writing(tidy))
     shapes = shape_table(tidy, f)
     io.write_csv(rep / "shapes.csv", shapes)
     figs = []
@@ -167,7 +300,7 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
         tidy = tidy.assign(shape="u")
     for shape, lw in sorted(set(zip(tidy["shape"], tidy.lw))):
         sel = (tidy["shape"] == shape) & (tidy.lw == lw)
-        dirs = [Path(d) for d in tidy[sel & (tidy.replica == tidy[sel].replica.min())].run_dir]
+        dirs = [Path(d) for d in tidy[sel & (tidy.replica == tidy[sel].replica.min())].run_path]
         tag = "" if shape == "u" else f"{shape}_"
         figs.append(figures.collapse_figure(dirs, rep / f"fig3b_{tag}lw{lw:.3f}.png",
                                             title=f"{'' if shape == 'u' else shape + ', '}l/w = {lw:g}, "
@@ -176,7 +309,7 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
     peak = None
     ok = shapes.dropna(subset=["delta_t50"])
     if len(ok) >= 3:
-        peak = weighted_peak(ok.lw.to_numpy(), ok.delta_t50.to_numpy(), window=1)
+        peak = paper_peak(ok.lw.to_numpy(), ok.delta_t50.to_numpy(), window=1)
     p0, dp = PAPER["peak_lw_experiment"]
     lines = [f"# Campaign {name}", "",
              f"{len(tidy)} collapses ({int(tidy.tau_censored.sum())} with τ censored, "
@@ -194,7 +327,8 @@ def write_report(rep, tidy, name: str, preset: str, f: float, gammas, replicas: 
               "", f"Paper: Δ of order 10, maximal at l/w = {p0:g} ± {dp:g} (experiment); τ from seconds to ~1000 s "
               "for Γ = 1.2–2.5.",
               "This campaign: peak of Δ (from t50, weighted average near the maximum) at "
-              + (f"l/w = {peak[0]:.3f} ± {peak[1]:.3f}." if peak else "— (fewer than 3 shapes)."), "",
+              + (f"l/w = {peak.value:.3f} ± {peak.value - peak.ci_low:.3f}" + ("." if peak.interior else f" ({peak.note}).")
+                 if peak else "— (fewer than 3 shapes)."), "",
               "Figures:", ""] + [f"- ![{p.stem}]({p.name})" for p in figs]
     io.write_text(rep / "index.md", "\n".join(lines) + "\n")
     return rep
@@ -204,7 +338,7 @@ def write_study(out, campaigns: list[dict]) -> Path:
     """A factor study: campaigns that differ in one setting, side by side, in the directory ``out``.
 
     ``campaigns``: one dict per campaign, ``name``, ``settings`` (what sets it apart, one
-    line), ``store``, ``f``, ``tidy`` (its :func:`collapse_table`; empty: not run yet) and
+    line), ``store``, ``f``, ``tidy`` (its :func:`tidy_collapses`; empty: not run yet) and
     ``prep_wall`` ({l/w: wall seconds of each finished preparation}).  Writes
     ``collapses.csv`` (every collapse, with its campaign), ``study.csv`` (one row per
     campaign and l/w: t50 per Gamma, Delta, the free-intercept slope Delta' with 95 % CIs,
@@ -237,7 +371,7 @@ def write_study(out, campaigns: list[dict]) -> Path:
         raise InputError(f"no finished collapses in any of {', '.join(missing)} (run them first)")
     tidy = pd.concat(tidies, ignore_index=True)
     study = pd.DataFrame(rows)
-    io.write_csv(out / "collapses.csv", tidy)
+    io.write_csv(out / "collapses.csv", for_writing(tidy))
     io.write_csv(out / "study.csv", study)
     figs = figures.study_figures(out, tidy, study)
     gammas = sorted(tidy.gamma.unique())
