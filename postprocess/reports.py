@@ -221,7 +221,8 @@ def fill_deltas(tidy, f: float):
     return pd.DataFrame(rows)
 
 
-def delta_maximum(tidy, f: float, shape: str = "u", window: int = 1, n_boot: int = 2000, seed: int = 0) -> dict:
+def delta_maximum(tidy, f: float, shape: str = "u", window: int = 1, n_boot: int = 2000, seed: int = 0,
+                  measure: str = "delta") -> dict:
     """Where Delta(l/w) of one particle family is largest, and whether it rises or falls: over the
     tidy collapses of ``shape`` at several l/w,
 
@@ -233,26 +234,31 @@ def delta_maximum(tidy, f: float, shape: str = "u", window: int = 1, n_boot: int
       and ``window + 1`` neighbours each side, ``n_boot`` resamples of the fills (``seed``);
     - ``trend``: :func:`postprocess.fits.trend` of the fills' Delta against l/w.
 
+    ``measure``: "delta" (through the origin, the paper's) or "slope" (the free-intercept Delta').
     Returns ``{"paper": Peak, "bootstrap": Peak, "trend": Trend, "lw": [...]}``; l/w without a
     finite Delta are left out (ValueError with fewer than 3 left)."""
     import numpy as np
 
     from .fits import bootstrap_peak, paper_peak, trend
 
+    if measure not in ("delta", "slope"):
+        raise ValueError(f"measure must be 'delta' or 'slope', got {measure!r}")
+    column = {"delta": "delta_t50", "slope": "slope_t50"}[measure]
+
     if "shape" not in tidy:
         tidy = tidy.assign(shape="u")
     tidy = tidy[tidy["shape"] == shape]
-    per_lw = shape_table(tidy, f).dropna(subset=["delta_t50"]).sort_values("lw")
-    fills = fill_deltas(tidy, f).dropna(subset=["delta"])
+    per_lw = shape_table(tidy, f).dropna(subset=[column]).sort_values("lw")
+    fills = fill_deltas(tidy, f).dropna(subset=[measure])
     lws = [lw for lw in per_lw.lw if (fills.lw == lw).any()]
     if len(lws) < 3:
         raise ValueError(f"delta_maximum needs Delta at 3 l/w or more, got {len(lws)}")
     per_lw = per_lw[per_lw.lw.isin(lws)]
-    groups = [fills[fills.lw == lw].delta.to_list() for lw in lws]
+    groups = [fills[fills.lw == lw][measure].to_list() for lw in lws]
     flat = fills[fills.lw.isin(lws)]
-    return {"paper": paper_peak(per_lw.lw.to_numpy(), per_lw.delta_t50.to_numpy(), window),
+    return {"paper": paper_peak(per_lw.lw.to_numpy(), per_lw[column].to_numpy(), window),
             "bootstrap": bootstrap_peak(np.asarray(lws, float), groups, window=window + 1, n_boot=n_boot, seed=seed),
-            "trend": trend(flat.lw.to_numpy(float), flat.delta.to_numpy(float)), "lw": lws}
+            "trend": trend(flat.lw.to_numpy(float), flat[measure].to_numpy(float)), "lw": lws}
 
 
 #: The columns of a Monte Carlo sweep's table.csv that a report draws beside the DEM columns.

@@ -42,17 +42,17 @@ def test_the_known_activation_and_its_interior_maximum_are_recovered():
     mod = study()
     law = lambda lw: 10.0 - 20.0 * (lw - 0.5) ** 2  # noqa: E731  the maximum, 10, at l/w = 0.5
     coll, prep = synthetic(law)
-    fills = mod.per_fill(coll, F)
-    assert len(fills) == len(LWS) * 3
     delta = mod.delta_table(coll, prep, F, None)
     assert list(delta.lw) == list(LWS) and (delta.fills == 3).all()
     for _, r in delta.iterrows():
         assert r.delta_free_t50_lo < law(r.lw) < r.delta_free_t50_hi
         assert r.delta_origin == pytest.approx(law(r.lw), abs=0.5)
     assert delta.N_mean_dem.is_monotonic_increasing and delta.phi_f.is_monotonic_decreasing
-    peaks = mod.peak_table(delta, fills)
+    peaks = mod.peak_table(coll, F)
     boot = peaks[(peaks.measure == "delta_origin") & peaks.method.str.startswith("vertex")].iloc[0]
-    assert boot.interior and boot.lo < 0.5 < boot.hi and boot.lw_max == pytest.approx(0.5, abs=0.05)
+    # the law is exactly quadratic, so the fills' noise moves the vertex by little: a narrow interval at 0.5
+    assert boot.interior and boot.lo <= boot.lw_max <= boot.hi and boot.lw_max == pytest.approx(0.5, abs=0.02)
+    assert 0.45 < boot.lo and boot.hi < 0.55
     paper = peaks[(peaks.measure == "delta_origin") & peaks.method.str.startswith("y-weighted")].iloc[0]
     assert paper.interior and paper.lw_max == pytest.approx(0.5, abs=0.1)
 
@@ -60,8 +60,7 @@ def test_the_known_activation_and_its_interior_maximum_are_recovered():
 def test_a_monotonic_activation_has_no_interior_maximum_and_a_significant_trend():
     mod = study()
     coll, prep = synthetic(lambda lw: 3.0 + 6.0 * lw)
-    fills = mod.per_fill(coll, F)
-    peaks = mod.peak_table(mod.delta_table(coll, prep, F, None), fills)
+    peaks = mod.peak_table(coll, F)
     at = peaks[peaks.measure == "delta_origin"]
     assert not at[at.method.str.startswith("y-weighted")].interior.iloc[0]
     tr = at[at.method.str.startswith("linear trend")].iloc[0]

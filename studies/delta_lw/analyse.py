@@ -10,7 +10,7 @@ Reads the finished runs of every spec in studies/delta_lw/ (lw_*.toml, one store
 - delta.csv: one row per l/w: Delta through the origin (the paper's fit of ln(f t50) = Delta / Gamma),
   the free-intercept Delta' from t50 and from tau, with 95 % intervals (censored runs as lower bounds),
   t50 at Gamma = 2, phi_f and <N>, and the Monte Carlo's phi_f, <N> and rho_ent at that l/w;
-- fills.csv: Delta and Delta' per fill (the fills' spread, and the bootstrap's groups);
+- fills.csv: Delta (delta) and Delta' (slope) per fill, with intervals (the bootstrap's groups);
 - peak.csv: the maximum of each Delta against l/w, by the paper's estimator and by a bootstrap over fills
   of a quadratic's vertex, and the monotonic-trend test;
 - competition.csv: t50 at each Gamma against <N> and phi_f across l/w (power laws with intervals);
@@ -30,10 +30,9 @@ from dem import io
 from dem.campaign.spec import CampaignSpec
 from dem.errors import InputError
 from postprocess.campaign_data import preparation_table, tidy_table
-from postprocess.collapse import fit_arrhenius_censored
 from postprocess.figures import collapse_figure, pyplot, save_png
-from postprocess.fits import bootstrap_peak, paper_peak, power_law, trend
-from postprocess.reports import read_mc_table, shape_table
+from postprocess.fits import power_law
+from postprocess.reports import delta_maximum, fill_deltas, read_mc_table, shape_table
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
@@ -73,17 +72,6 @@ def collect(root: Path) -> tuple[pd.DataFrame, pd.DataFrame, float]:
     return prep, coll, f or 30.0
 
 
-def per_fill(coll: pd.DataFrame, f: float) -> pd.DataFrame:
-    """Delta (origin) and Delta' (free intercept) from t50 of each fill over its Gammas."""
-    rows = []
-    for (lw, rep), g in coll.groupby(["lw", "replica"]):
-        fit = fit_arrhenius_censored(g.gamma.to_numpy(), g.t50.to_numpy(float), g.t50_censored.to_numpy(bool), f)
-        rows.append({"lw": lw, "replica": rep, "gammas": g.gamma.nunique(), "censored": int(g.t50_censored.sum()),
-                     "delta_origin": fit["origin"]["delta"].value if fit["origin"] else np.nan,
-                     "delta_free_t50": fit["free"]["delta"].value if fit["free"] else np.nan})
-    return pd.DataFrame(rows)
-
-
 def mc_at(mc: pd.DataFrame | None, lw: float) -> dict:
     """The Monte Carlo's phi_f, <N> and rho_ent interpolated at ``lw``."""
     if mc is None:
@@ -112,21 +100,21 @@ def delta_table(coll: pd.DataFrame, prep: pd.DataFrame, f: float, mc: pd.DataFra
     return pd.DataFrame(rows)
 
 
-def peak_table(delta: pd.DataFrame, fills: pd.DataFrame) -> pd.DataFrame:
-    """The maximum of Delta (origin) and of Delta' against l/w, two ways, and the trend test."""
+def peak_table(coll: pd.DataFrame, f: float) -> pd.DataFrame:
+    """The maximum of Delta (origin) and of Delta' against l/w, two ways, and the trend test
+    (:func:`postprocess.reports.delta_maximum`)."""
     rows = []
-    for col in ("delta_origin", "delta_free_t50"):
-        d = delta.dropna(subset=[col]).sort_values("lw")
-        fl = fills.dropna(subset=[col])
-        if len(d) < 3:
-            rows.append({"measure": col, "method": "-", "note": f"{len(d)} l/w with a value: a maximum needs 3"})
+    for measure, name in (("delta", "delta_origin"), ("slope", "delta_free_t50")):
+        try:
+            found = delta_maximum(coll, f, measure=measure)
+        except ValueError as exc:  # fewer than 3 l/w with a value
+            rows.append({"measure": name, "method": "-", "note": str(exc)})
             continue
-        groups = [fl[np.isclose(fl.lw, lw)][col].to_list() or [v] for lw, v in zip(d.lw, d[col])]
-        for pk in (paper_peak(d.lw, d[col]), bootstrap_peak(d.lw.to_numpy(), groups)):
-            rows.append({"measure": col, "method": pk.method, "lw_max": pk.value, "lo": pk.ci_low, "hi": pk.ci_high,
+        for pk in (found["paper"], found["bootstrap"]):
+            rows.append({"measure": name, "method": pk.method, "lw_max": pk.value, "lo": pk.ci_low, "hi": pk.ci_high,
                          "level": pk.level, "interior": pk.interior, "note": pk.note})
-        tr = trend(fl.lw.to_numpy(), fl[col].to_numpy())
-        rows.append({"measure": col, "method": "linear trend over every fill", "slope": tr.slope.value,
+        tr = found["trend"]
+        rows.append({"measure": name, "method": "linear trend over every fill", "slope": tr.slope.value,
                      "lo": tr.slope.ci_low, "hi": tr.slope.ci_high, "level": 0.95, "note": tr.direction})
     return pd.DataFrame(rows)
 
@@ -253,11 +241,11 @@ def main(argv=None) -> int:
             print(f"{len(prep)} preparations, no finished collapse yet: {out}/preparations.csv")
             return 0
         io.write_csv(out / "collapses.csv", coll)
-        fills = per_fill(coll, f)
+        fills = fill_deltas(coll, f)
         io.write_csv(out / "fills.csv", fills)
         delta = delta_table(coll, prep, f, mc)
         io.write_csv(out / "delta.csv", delta)
-        peaks = peak_table(delta, fills)
+        peaks = peak_table(coll, f)
         io.write_csv(out / "peak.csv", peaks)
         io.write_csv(out / "competition.csv", competition_table(coll, prep))
         n_fills = int(coll.groupby("lw").replica.nunique().max())
