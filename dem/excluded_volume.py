@@ -63,7 +63,6 @@ class ExcludedVolume(Compute):
             "v_e_stderr": V * math.sqrt(p * (1.0 - p) / samples),
             "hits": hits,
             "samples": int(samples),
-            "sphere_volume": V,
             "seconds": seconds,
         }
         return self
@@ -72,7 +71,6 @@ class ExcludedVolume(Compute):
     v_e_stderr = result("v_e_stderr", "Standard error of v_e (binomial).")
     hits = result("hits", "Number of overlapping samples.")
     samples = result("samples", "Number of pairs tested.")
-    sphere_volume = result("sphere_volume", "Volume V of the sampling sphere.")
     seconds = result("seconds", "Wall time of the kernel (compilation excluded once cached).")
 
 

@@ -155,12 +155,12 @@ def test_the_largest_vertices_still_build_a_particle():
 
 
 def test_a_non_finite_derived_volume_is_refused(monkeypatch):
-    monkeypatch.setattr(geometry, "union_volume_and_centroid", lambda segs, D: (math.inf, np.zeros(3)))
+    monkeypatch.setattr(geometry.shapes, "union_volume_and_centroid", lambda segs, D: (math.inf, np.zeros(3)))
     with pytest.raises(InputError, match="volume must be a finite number > 0, got inf"):
         make_shape("polyline", vertices="0,0;10,0;10,5")
     with pytest.raises(InputError, match="volume must be a finite number > 0"):
         u_particle(0.3)
-    monkeypatch.setattr(geometry, "union_volume_and_centroid", lambda segs, D: (0.0, np.zeros(3)))
+    monkeypatch.setattr(geometry.shapes, "union_volume_and_centroid", lambda segs, D: (0.0, np.zeros(3)))
     with pytest.raises(InputError, match="volume must be a finite number > 0, got 0.0"):
         make_shape("z", lw=0.3)
 

@@ -31,8 +31,10 @@ def test_spheres_have_eight_particle_volumes():
     assert abs(ev.v_e - 8 * v_p) < 3 * ev.v_e_stderr
 
 
-def test_u_particle_agrees_with_the_numpy_estimate(rng):
-    s = u_particle(0.34)
+@pytest.mark.parametrize("lw", [0.0, 0.34, 1.2])
+def test_u_particle_agrees_with_the_numpy_estimate(lw, rng):
+    """The Numba kernel's v_e against the plain-NumPy reference (no shared code)."""
+    s = u_particle(lw)
     ev = ExcludedVolume(s).compute(samples=1_000_000, seed=9)
     v, se = ref.excluded_volume(s.segments - s.bounding_centre, 1.0, s.contact_range, 300_000, rng)
     assert abs(ev.v_e - v) < 3 * math.hypot(se, ev.v_e_stderr)

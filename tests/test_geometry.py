@@ -4,17 +4,18 @@ import numpy as np
 import pytest
 
 from dem.errors import InputError
-from dem.geometry import (
-    Shape,
-    _chain_closed_form,
-    _right_angle_inclusion_exclusion,
-    paper_volume_formula,
-    spherocylinder_volume,
-    u_particle,
-    union_volume_and_centroid,
-)
+from dem.geometry import Shape, spherocylinder_volume, u_particle, union_volume_and_centroid
+from dem.geometry.volumes import _chain_closed_form, _right_angle_inclusion_exclusion
 
 from geometry_refs import mc_volume_and_centroid
+
+
+def papers_v_p(lw: float, D: float = 1.0, W: float = 14.0) -> float:
+    """The paper's printed v_p, pi (D/2)^2 (2L + w + 4/3 (D/2)^2), with its dimensional typo
+    repaired (the last term must be 4/3 (D/2), one sphere's worth of end caps): it ignores the
+    corners, so it is not the exact volume."""
+    r = D / 2
+    return math.pi * r * r * (2 * lw * W + W + 4.0 / 3.0 * r)
 
 
 def test_rod_volume_is_the_spherocylinder_closed_form():
@@ -61,13 +62,13 @@ def test_short_arms_use_inclusion_exclusion_and_agree_with_monte_carlo(rng):
     v, se, com = mc_volume_and_centroid(shape, 2_000_000, rng)
     assert abs(shape.volume - v) < 4 * se
     assert np.allclose(com, 0.0, atol=0.03)
-    assert spherocylinder_volume(14.0, 1.0) < shape.volume < paper_volume_formula(0.02)
+    assert spherocylinder_volume(14.0, 1.0) < shape.volume < papers_v_p(0.02)
 
 
-def test_paper_formula_differs_by_the_corner_terms_only():
+def test_the_papers_v_p_differs_from_the_exact_volume_by_the_corner_terms_only():
     lw = 0.34
     corner = 2 * (0.5**3) * (2 / 3 * math.pi / 2 - 4 / 3)
-    assert u_particle(lw).volume == pytest.approx(paper_volume_formula(lw) + corner, rel=1e-13)
+    assert u_particle(lw).volume == pytest.approx(papers_v_p(lw) + corner, rel=1e-13)
 
 
 def test_segment_order_and_internal_plane():

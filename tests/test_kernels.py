@@ -7,8 +7,8 @@ from dem.mc.kernels import (
     seed_state,
     segment_crosses_rectangle,
     segment_distance,
-    uniform_array,
 )
+from dem.mc.kernels import _uniform
 
 
 def brute_force_distance(p, q, u, v, n=1501):
@@ -76,29 +76,43 @@ def test_rotation_matrices_are_orthonormal_and_match_reference(rng):
         assert np.allclose(R, M, atol=1e-12)
 
 
-def test_generator_is_reproducible_and_uniform():
-    a = uniform_array(seed_state(5), 200_000)
-    b = uniform_array(seed_state(5), 200_000)
-    c = uniform_array(seed_state(5, 1), 200_000)
-    assert np.array_equal(a, b)
-    assert not np.array_equal(a, c)
+def xoshiro256starstar_uniforms(state, n):
+    """Plain-Python xoshiro256** (Blackman & Vigna): n doubles in [0, 1) from the top 53 bits."""
+    mask = (1 << 64) - 1
+    s0, s1, s2, s3 = (int(x) for x in state)
+
+    def rotl(x, k):
+        return ((x << k) | (x >> (64 - k))) & mask
+
+    out = []
+    for _ in range(n):
+        result = rotl((s1 * 5) & mask, 7) * 9 & mask
+        t = (s1 << 17) & mask
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = rotl(s3, 45)
+        out.append((result >> 11) * 2.0**-53)
+    return np.array(out)
+
+
+def test_generator_is_xoshiro256starstar_reproducible_and_uniform():
+    """The kernels' generator (``_uniform``, called here from Python) against an independent
+    implementation, draw by draw; the same seed gives the same stream, another key another."""
+    n = 20_000
+    state = seed_state(5)
+    want = xoshiro256starstar_uniforms(state, n)
+    a = np.array([_uniform(state) for _ in range(n)])
+    assert np.array_equal(a, want)
+    state = seed_state(5)
+    assert np.array_equal([_uniform(state) for _ in range(n)], a)
+    other = seed_state(5, 1)
+    assert not np.array_equal([_uniform(other) for _ in range(n)], a)
     assert a.min() >= 0 and a.max() < 1
     assert abs(a.mean() - 0.5) < 5 * np.sqrt(1 / 12 / len(a))
     counts = np.histogram(a, bins=20, range=(0, 1))[0]
     expected = len(a) / 20
     chi2 = ((counts - expected) ** 2 / expected).sum()
     assert chi2 < 45  # 19 dof: p ~ 1e-3
-
-
-def test_overlap_kernel_matches_numpy_reference(rng):
-    from dem.geometry import u_particle
-    from dem.mc.excluded import _overlap_flags
-
-    for lw in (0.0, 0.34, 1.2):
-        s = u_particle(lw)
-        seg = s.segments - s.bounding_centre
-        pts, q = ref.random_configurations(20_000, s.contact_range, rng)
-        got = _overlap_flags(seg, seg, 1.0, pts, q)
-        want = ref.overlap_flags(seg, seg, 1.0, pts, q)
-        assert got.sum() > 100
-        assert np.array_equal(got, want)

@@ -17,12 +17,6 @@ from dem import theory
 from dem.entanglement import Entanglement
 from dem.errors import InputError
 from dem.geometry import (
-    _chain_closed_form,
-    _chain_order,
-    _closed_form_valid,
-    _plane_frame,
-    _right_angle_inclusion_exclusion,
-    _sliced_union_volume,
     bent_particle,
     c_particle,
     corner_term,
@@ -35,6 +29,14 @@ from dem.geometry import (
     u_particle,
     union_volume_and_centroid,
     z_particle,
+)
+from dem.geometry.volumes import (
+    _chain_closed_form,
+    _closed_form_valid,
+    _right_angle_inclusion_exclusion,
+    _sliced_union_volume,
+    chain_order,
+    plane_frame,
 )
 from dem.mc import reference as ref
 from dem.mc.kernels import quat_to_matrix, segment_crosses_polygon
@@ -61,7 +63,7 @@ def random_polyline(rng, n_vertices):
 
 
 def chain_of(shape):
-    return _chain_order(shape.segments, 1e-9)
+    return chain_order(shape.segments, 1e-9)
 
 
 def path_of(shape):
@@ -102,7 +104,7 @@ def test_closed_form_equals_the_sliced_union_for_any_angle(theta_deg):
     chain = np.array([[-L1, 0, 0], [0, 0, 0], [L2 * math.cos(th), L2 * math.sin(th), 0]]) + [0.3, -1.1, 0]
     assert _closed_form_valid(chain, 0.5)
     v1, c1 = _chain_closed_form(chain, 0.5)
-    v2, c2 = _sliced_union_volume(chain, 0.5, _plane_frame(chain))
+    v2, c2 = _sliced_union_volume(chain, 0.5, plane_frame(chain))
     assert v1 == pytest.approx(v2, rel=1e-12)
     assert np.allclose(c1, c2, atol=1e-11)
     expected = math.pi * 0.25 * (L1 + L2) + 4 / 3 * math.pi * 0.125 + corner_term(th, 0.5)
@@ -114,7 +116,7 @@ def test_sliced_union_equals_the_right_angle_inclusion_exclusion(lw):
     # u-arms shorter than D/2: the u's own derivation and the slices agree
     chain = chain_of(u_particle(lw))
     v1, c1 = _right_angle_inclusion_exclusion(chain, 0.5)
-    v2, c2 = _sliced_union_volume(chain, 0.5, _plane_frame(chain))
+    v2, c2 = _sliced_union_volume(chain, 0.5, plane_frame(chain))
     assert v1 == pytest.approx(v2, rel=1e-12)
     assert np.allclose(c1, c2, atol=1e-11)
 
@@ -165,23 +167,11 @@ def test_u_from_the_command_line_vertices_matches_to_1e_12():
     assert bent_particle(0.34, 90).volume == pytest.approx(u_particle(0.34).volume, rel=1e-12)
 
 
-def test_u_as_a_polyline_overlaps_config_by_config(rng):
-    from dem.mc.excluded import _overlap_flags
-
-    for lw in (0.02, 0.34, 1.2):
-        u, p = u_particle(lw), u_polyline(lw)
-        su, sp = u.segments - u.bounding_centre, p.segments - p.bounding_centre
-        pts, q = ref.random_configurations(20_000, u.contact_range, rng)
-        a = _overlap_flags(su, su, 1.0, pts, q)
-        b = _overlap_flags(sp, sp, 1.0, pts, q)
-        assert a.sum() > 100
-        assert np.array_equal(a, b)
-
-
-def test_u_as_a_polyline_has_the_same_excluded_volume_hits():
+@pytest.mark.parametrize("lw", [0.02, 0.34, 1.2])
+def test_u_as_a_polyline_has_the_same_excluded_volume_hits(lw):
     from dem.excluded_volume import ExcludedVolume
 
-    u, p = u_particle(0.34), u_polyline(0.34)
+    u, p = u_particle(lw), u_polyline(lw)
     a = ExcludedVolume(u).compute(samples=200_000, seed=3)
     b = ExcludedVolume(p).compute(samples=200_000, seed=3)
     assert a.hits == b.hits and a.v_e == b.v_e

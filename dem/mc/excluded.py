@@ -112,20 +112,3 @@ def _overlap_hits(seg_a, seg_b, D, radius, n_samples, state):
         if _overlaps(seg_a, ma, ha, wb, hb, D):
             hits += 1
     return hits
-
-
-@njit(cache=True)
-def _overlap_flags(seg_a, seg_b, D, positions, quaternions):
-    """Overlap flag of b at each given (position, quaternion) against a."""
-    ma, ha = _midpoints_halves(seg_a)
-    _, hb = _midpoints_halves(seg_b)
-    R = np.empty((3, 3))
-    wb = np.empty((seg_b.shape[0], 2, 3))
-    n = positions.shape[0]
-    out = np.zeros(n, np.bool_)
-    for k in range(n):
-        q = quaternions[k]
-        _quat_to_matrix(q[0], q[1], q[2], q[3], R)
-        _place_rotated(seg_b, R, positions[k, 0], positions[k, 1], positions[k, 2], wb)
-        out[k] = _overlaps(seg_a, ma, ha, wb, hb, D)
-    return out

@@ -54,15 +54,6 @@ def _uniform(s):
     return float(_next_u64(s) >> _U11) * _INV53
 
 
-@njit(cache=True)
-def uniform_array(state, n):
-    """n uniforms from ``state`` (used by tests of the generator)."""
-    out = np.empty(n)
-    for i in range(n):
-        out[i] = _uniform(state)
-    return out
-
-
 _U32 = np.uint64(32)
 _MASK32 = np.uint64(0xFFFFFFFF)
 _INV32 = 1.0 / 4294967296.0  # 2**-32
