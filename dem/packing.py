@@ -35,7 +35,7 @@ from . import checks
 from .compute import Compute, result
 from .errors import InputError
 from .geometry import Shape
-from .mc import packing as _k
+from .mc import packing_kernels as _k
 from .mc.kernels import seed_state
 
 #: Documented defaults of the paper's algorithm.

@@ -114,10 +114,7 @@ def test_decks_rendered_from_real_specs_match_the_golden_files(tmp_path, monkeyp
     monkeypatch.delenv("DEM_TEMPLATES", raising=False)
     spec = REAL_SPECS[name]()
     prep, text = stage_input(Preparation(spec, tmp_path))
-    assert text == (GOLDEN / f"spec_prepare_{name}.in").read_text()
-    # the names of stores made by earlier versions stand
-    assert prep.name == {"quick": "prep-lw0.400-s1-2d974b67e4935e6e", "paper": "prep-lw0.400-s2-3eb05d9766574783",
-                         "topup": "prep-lw0.150-s3-42ea69e6b8cec79b"}[name]
+    assert text == (GOLDEN / f"spec_prepare_{name}.in").read_text()  # its header names the run (pinned in test_store.py)
     # a preparation ends on a whole vibration period (its shaking, ramp and rest are whole periods)
     io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
                                               "column_height": 0.0175, "run_dir": str(prep.path)})

@@ -16,8 +16,7 @@ FAMILIES = [({"shape": "z"}, "z"), ({"shape": "bent", "angle": 60}, "bent60"),
 
 
 def test_u_runs_keep_their_names_whatever_the_shape_argument():
-    name = prepare_dir("runs", column_spec(0.4)).name
-    assert name == "prep-lw0.400-s1-2d974b67e4935e6e"  # pinned in test_store.py as well
+    name = prepare_dir("runs", column_spec(0.4)).name  # pinned in test_store.py
     assert prepare_dir("runs", column_spec(0.4, shape={})).name == name
     assert prepare_dir("runs", column_spec(0.4, shape=None)).name == name
 

@@ -172,3 +172,38 @@ def test_same_seed_identical_files(tmp_path):
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes()
     other = pack_study(shape, seed=4, **opts)["packing"]
     assert not np.array_equal(other.positions, pd.read_csv(tmp_path / "a" / "particles.csv")[["x", "y", "z"]].to_numpy())
+
+
+#: SHA-256 of the positions and quaternions (float64 bytes, in that order) of a few packings, pinned
+#: with the code that made the stored sweeps: a change to a kernel that alters any trajectory (the
+#: order of the random draws, an operation's rounding) fails here.  Another NumPy, Numba or platform
+#: math library may change the last bits of sin/cos and with them the trajectories: then re-pin, once
+#: the physics tests pass.  The only file that pins these hashes.
+PINNED_PACKINGS = [
+    ("u", {"lw": 0.34}, 1, dict(lx=40.0, ly=40.0, height=40.0, max_fail=2000),
+     "98b157ac74a81f6c0dd33073b3eafff8693ab489d45a8d8b35c5b42996ea28c2"),
+    ("u", {"lw": 0.0}, 2, dict(lx=40.0, ly=40.0, height=30.0, max_fail=2000),
+     "bef0b055680aa796f4863f47a074e2fefb05bbb0efa808a736506938e2aa2789"),
+    ("u", {"lw": 1.0}, 3, dict(lx=45.0, ly=45.0, height=40.0, max_fail=1000, periodic=False),
+     "e5d2682395e24b73851d3f23fbae43fec93e6f4da4e48c2fb9a8c77922beb8fd"),
+    ("u", {"lw": 0.5}, 4, dict(lx=40.0, ly=40.0, height=30.0, max_fail=1000, rotate=0.05),
+     "c9cdfda0edc745bf1871e32bfb264c7ca2cb514d55d622c66f87dabd359b3796"),
+    ("c", {"lw": 0.34, "arc_angle": 180.0, "arc_segments": 5}, 5, dict(lx=45.0, ly=45.0, height=30.0, max_fail=1000),
+     "f0cddd39324d1428fe58af622a1e4efb32701816372c7d36a2d3d213fdce0320"),
+    ("z", {"lw": 0.4}, 6, dict(lx=40.0, ly=40.0, height=30.0, max_fail=1000, n_cap=30),
+     "a9b36955b7d757fbaba732c18b31322f3b5d24ff6b282e23cfad2a5aa5dbc934"),
+]
+
+
+@pytest.mark.parametrize("family, params, seed, options, digest", PINNED_PACKINGS,
+                         ids=["u0.34", "rod", "u1.0-walls", "u0.5-rotate", "c5", "z-capped"])
+def test_pinned_packings_are_bit_identical(family, params, seed, options, digest):
+    import hashlib
+
+    from dem.geometry import make_shape
+
+    p = Packing(make_shape(family, **params), **options).compute(seed=seed)
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(p.positions, np.float64).tobytes())
+    h.update(np.ascontiguousarray(p.quaternions, np.float64).tobytes())
+    assert h.hexdigest() == digest

@@ -369,6 +369,10 @@ def test_polyline_in_3d_and_in_units_of_D():
     (lambda: polyline_particle("0,0,0;1,0,0;1,1,0;1,1,1"), "vertices"),  # not planar
     (lambda: polyline_particle("0,0;5,0;5,3;0,0.5"), "vertices"),  # overlaps itself
     (lambda: polyline_particle("0,0;4,0;1,0"), "vertices"),  # folds back
+    (lambda: polyline_particle("0,0;14,0;0,0.3"), "vertices"),  # runs back 0.3 D from itself
+    (lambda: polyline_particle("0,0;0,5;14,5;3,4.5"), "vertices"),  # the last segment runs back along the second
+    (lambda: bent_particle(0.4, 2), "angle"),  # the arms run back along the backbone
+    (lambda: c_particle(0.4, 355, 2), "arc_angle"),  # two segments that fold back
     (lambda: polyline_particle("0,0;0,0;1,0"), "vertices"),  # zero-length segment
     (lambda: bent_particle(0.4, 0), "angle"), (lambda: bent_particle(0.4, 180), "angle"),
     (lambda: bent_particle(0.4, -30), "angle"), (lambda: bent_particle(0.4, "x"), "angle"),
@@ -386,11 +390,31 @@ def test_bad_shapes_name_the_parameter(call, name):
         call()
 
 
+@pytest.mark.parametrize("family, params", [
+    *[("u", {"lw": lw}) for lw in (1e-6, 0.02, 0.036, 0.08, 0.34, 1.3)],
+    *[("z", {"lw": lw}) for lw in (1e-6, 0.08, 0.34, 1.0)],
+    *[("bent", {"lw": lw, "angle": a}) for a in (45, 60, 75, 105, 135) for lw in (1e-6, 0.08, 0.4)],
+    *[("c", {"lw": 0.4, "arc_angle": a, "arc_segments": k}) for a in (90, 180, 300) for k in (2, 8, 16)],
+    ("c", {"lw": 0.3, "arc_angle": 30.0, "arc_segments": 20}),
+    ("polyline", {"vertices": "0,0.5;0,0;14,0;14,0.5"}),  # a u with arms shorter than D
+    ("polyline", {"vertices": "0,0;14,0;13.2,0.3"}),  # a stub shorter than D bent back at the end
+    ("polyline", {"vertices": "0,0;14,0;0,1.05"}),  # a hairpin whose legs stay D apart
+    ("polyline", {"vertices": "0,0;14,0;4,4"}),  # an acute bend whose far end clears the other leg
+])
+def test_bends_of_the_families_are_not_taken_for_folds(family, params):
+    """Every bend of the shipped families (the studies' angles, arms down to the shortest l/w, arcs
+    of many short segments) builds: the overlap of two rods at their joint is not a fold."""
+    shape = make_shape(family, **params)
+    assert shape.volume > 0
+
+
 CMD = [sys.executable, "-m", "dem.cli", "mc", "excluded-volume", "--samples", "1000"]
 
 
 @pytest.mark.parametrize("args, name", [
     (["--shape", "polyline", "--vertices", "0,0;5,0;5,3;0,0.5"], "overlaps itself"),
+    (["--shape", "polyline", "--vertices", "0,0;14,0;0,0.3"],
+     "segments 0 and 1 fold back onto each other: the far end of segment 0 lies 0.3 D from segment 1, less than D"),
     (["--shape", "polyline", "--vertices", "0,0"], "at least 2 vertices"),
     (["--shape", "polyline", "--vertices", "0,0;a,1"], "numbers"),
     (["--shape", "polyline", "--vertices", "0,0,0;1,0,0;1,1,0;1,1,1"], "not planar"),

@@ -434,9 +434,14 @@ def _check_polyline(chain: np.ndarray, D: float, what: str, label: str | None = 
 
     A chain overlaps itself when two non-adjacent segments come closer than
     D (their tubes intersect), or when two adjacent segments fold back onto
-    each other (turning angle 180 degrees).  Segments are numbered along the
-    chain (segment k joins vertices k and k + 1); ``label`` names a family
-    member instead (its own segment order differs).
+    each other: the turning angle is 180 degrees, or the far end of one lies
+    within D of the other and at least D back along it from the joint (so it
+    runs back inside the other's tube, beyond the overlap every bend has at
+    its joint).  A bend whose interior angle is 45 degrees or more never
+    folds back (the far end's distance is then at least its reach back
+    along the neighbour).  Segments are numbered along the chain (segment k
+    joins vertices k and k + 1); ``label`` names a family member instead
+    (its own segment order differs).
     """
     from ..mc.kernels import segment_distance
 
@@ -447,9 +452,18 @@ def _check_polyline(chain: np.ndarray, D: float, what: str, label: str | None = 
     t = d / L[:, None]
     who = label or "the polyline"
     for k in range(len(L) - 1):
+        pair = "two adjacent segments" if label else f"segments {k} and {k + 1}"
         if t[k] @ t[k + 1] <= -1.0 + 1e-12:
-            pair = "two adjacent segments" if label else f"segments {k} and {k + 1}"
             raise InputError(f"{what}: {who} overlaps itself ({pair} fold back onto each other)")
+        joint = chain[k + 1]
+        for end, seg, far, other in ((chain[k], k, chain[k + 2], k + 1), (chain[k + 2], k + 1, chain[k], k)):
+            back = float((end - joint) @ (far - joint)) / L[other]  # how far `end` reaches back along `other`
+            dist = _point_segment_distance(end, joint, far)
+            if dist < D <= back:
+                where = (f"the far end of one lies {dist / D:.3g} D from the other" if label else
+                         f"the far end of segment {seg} lies {dist / D:.3g} D from segment {other}")
+                raise InputError(f"{what}: {who} overlaps itself ({pair} fold back onto each other: {where}, "
+                                 "less than D)")
     p = np.column_stack([chain, np.zeros(len(chain))])
     for i in range(len(L)):
         for j in range(i + 2, len(L)):
@@ -459,6 +473,13 @@ def _check_polyline(chain: np.ndarray, D: float, what: str, label: str | None = 
                 pair = "two non-adjacent segments" if label else f"segments {i} and {j}"
                 raise InputError(f"{what}: {who} overlaps itself ({pair} come {dist / D:.3g} D apart, "
                                  "less than D)")
+
+
+def _point_segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance from point x to the segment ab (any dimension)."""
+    ab = b - a
+    u = min(1.0, max(0.0, float((x - a) @ ab / (ab @ ab))))
+    return float(np.linalg.norm(x - (a + u * ab)))
 
 
 def _planar_shape(segs2d: np.ndarray, D: float, name: str, params: dict, what: str,

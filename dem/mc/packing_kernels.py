@@ -359,6 +359,213 @@ def _small_rotation(state, max_angle):
 
 
 @njit(cache=True)
+def _link_all(ref, n, ch_seg, ch_t0, ch_t1, grid, periodic, head, nxt, prv, cell_of, cen):
+    """Bin the chunks of particles 0..n-1 at their reference positions (doubly linked cell lists)."""
+    nch = ch_seg.shape[0]
+    for p in range(n):
+        for k in range(nch):
+            c = p * nch + k
+            ax, ay, az, bx, by, bz = _chunk_ends(ref, p, ch_seg[k], ch_t0[k], ch_t1[k])
+            cen[c, 0], cen[c, 1], cen[c, 2] = 0.5 * (ax + bx), 0.5 * (ay + by), 0.5 * (az + bz)
+            _link(c, _cell_of_point(cen[c, 0], cen[c, 1], cen[c, 2], grid, periodic), head, nxt, prv, cell_of)
+
+
+@njit(cache=True)
+def _largest_radius(body):
+    """Largest distance of a body-frame end point from the centre of mass."""
+    rmax = 0.0
+    for s in range(body.shape[0]):
+        for e in range(2):
+            rmax = max(rmax, np.sqrt(body[s, e, 0] ** 2 + body[s, e, 1] ** 2 + body[s, e, 2] ** 2))
+    return rmax
+
+
+@njit(cache=True)
+def _half_lengths(body):
+    """Half the length of each body segment."""
+    ns = body.shape[0]
+    half = np.empty(ns)
+    for s in range(ns):
+        half[s] = 0.5 * np.sqrt((body[s, 1, 0] - body[s, 0, 0]) ** 2 + (body[s, 1, 1] - body[s, 0, 1]) ** 2
+                                + (body[s, 1, 2] - body[s, 0, 2]) ** 2)
+    return half
+
+
+# The helpers of one trial move take and return scalars (or only the random state, in straight-line
+# code): Numba increments and decrements the reference count of every array an inlined helper takes,
+# and those atomic operations cost about 15 % of a trial when a helper with loops takes arrays.
+@njit(inline="always")
+def _downward_step(state, step):
+    """Displacement of length ``step`` in a uniformly random direction of the lower hemisphere."""
+    u = _uniform(state)
+    phi = 2.0 * np.pi * _uniform(state)
+    rho = np.sqrt(1.0 - u * u)
+    return step * rho * np.cos(phi), step * rho * np.sin(phi), -step * u
+
+
+@njit(inline="always")
+def _turned(state, max_angle, bw, bx, by, bz):
+    """The unit quaternion (w, x, y, z) turned by a random small rotation (composed on the left)."""
+    aw, ax, ay, az = _small_rotation(state, max_angle)
+    qw = aw * bw - ax * bx - ay * by - az * bz
+    qx = aw * bx + ax * bw + ay * bz - az * by
+    qy = aw * by - ax * bz + ay * bw + az * bx
+    qz = aw * bz + ax * by - ay * bx + az * bw
+    nq = np.sqrt(qw ** 2 + qx ** 2 + qy ** 2 + qz ** 2)
+    return qw / nq, qx / nq, qy / nq, qz / nq
+
+
+@njit(inline="always")
+def _in_container(x, y, z, r, lx, ly, periodic):
+    """Whether a centre-line point keeps radius r clear of the floor (and of the walls when not periodic)."""
+    if z < r:
+        return False
+    if not periodic:
+        if x < r or x > lx - r or y < r or y > ly - r:
+            return False
+    return True
+
+
+@njit(inline="always")
+def _touch(px, py, pz, qx, qy, qz, mx, my, mz, ux, uy, uz, vx, vy, vz, reach, D2, Lx, Ly):
+    """Whether segment pq (midpoint m) comes within sqrt(D2) of the nearest image of segment uv.
+
+    ``reach``: the sum of the half lengths and D; midpoints further apart cannot touch.
+    """
+    cx = 0.5 * (ux + vx) - mx
+    cy = 0.5 * (uy + vy) - my
+    cz = 0.5 * (uz + vz) - mz
+    ox = _min_image(cx, Lx) - cx
+    oy = _min_image(cy, Ly) - cy
+    if (cx + ox) ** 2 + (cy + oy) ** 2 + cz * cz >= reach * reach:
+        return False
+    return _seg_dist2(px, py, pz, qx, qy, qz, ux + ox, uy + oy, uz, vx + ox, vy + oy, vz) < D2
+
+
+@njit(inline="always")
+def _wrap_shift(x, L):
+    """The shift (-L, 0 or L) that brings x, at most L outside, into [0, L)."""
+    if x >= L:
+        return -L
+    if x < 0.0:
+        return L
+    return 0.0
+
+
+@njit(cache=True)
+def _sweep(n, body, chunks, lists, pos, quat, seg, ref, half, state, D, grid, periodic, step, max_angle,
+           cutoff, limit2, counts, zsum):
+    """n trial moves of step (ii) (see :func:`_settle`); returns the updated sum of COM heights.
+
+    ``chunks`` = (ch_seg, ch_t0, ch_t1, ch_half); ``lists`` = (head, nxt, prv, cell_of, cen, nb,
+    nb_cnt, mark, cells), the cell and neighbour lists; ``counts`` = [trials, accepted, relists,
+    stamp], updated in place (stamp -1: a neighbour list overflowed).
+    """
+    ch_seg, ch_t0, ch_t1, ch_half = chunks
+    head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, cells = lists
+    lx, ly = grid[0], grid[1]
+    Lx = lx if periodic else 0.0
+    Ly = ly if periodic else 0.0
+    ns = body.shape[0]
+    r = 0.5 * D
+    D2 = D * D
+    trial = np.empty((ns, 2, 3))
+    newq = np.empty(4)
+    newp = np.empty(3)
+    R = np.empty((3, 3))
+    trials, accepted, relists, stamp = counts[0], counts[1], counts[2], counts[3]
+    for _ in range(n):
+        trials += 1
+        i = int(_uniform(state) * n)
+        dx, dy, dz = _downward_step(state, step)
+        newp[0], newp[1], newp[2] = pos[i, 0] + dx, pos[i, 1] + dy, pos[i, 2] + dz
+        if max_angle > 0.0:
+            newq[0], newq[1], newq[2], newq[3] = _turned(state, max_angle, quat[i, 0], quat[i, 1], quat[i, 2],
+                                                         quat[i, 3])
+            _place(body, newp, newq, R, trial)
+        else:
+            for d in range(4):
+                newq[d] = quat[i, d]
+            for s in range(ns):
+                for e in range(2):
+                    trial[s, e, 0] = seg[i, s, e, 0] + dx
+                    trial[s, e, 1] = seg[i, s, e, 1] + dy
+                    trial[s, e, 2] = seg[i, s, e, 2] + dz
+        ok = True
+        for s in range(ns):
+            for e in range(2):
+                if not _in_container(trial[s, e, 0], trial[s, e, 1], trial[s, e, 2], r, lx, ly, periodic):
+                    ok = False
+        if ok:
+            for s in range(ns):
+                a = i * ns + s
+                px, py, pz = trial[s, 0, 0], trial[s, 0, 1], trial[s, 0, 2]
+                qx, qy, qz = trial[s, 1, 0], trial[s, 1, 1], trial[s, 1, 2]
+                mx, my, mz = 0.5 * (px + qx), 0.5 * (py + qy), 0.5 * (pz + qz)
+                hs = half[s] + D
+                for jj in range(nb_cnt[a]):
+                    b = nb[a, jj]
+                    pq = b // ns
+                    t = b - pq * ns
+                    if _touch(px, py, pz, qx, qy, qz, mx, my, mz, seg[pq, t, 0, 0], seg[pq, t, 0, 1],
+                              seg[pq, t, 0, 2], seg[pq, t, 1, 0], seg[pq, t, 1, 1], seg[pq, t, 1, 2],
+                              hs + half[t], D2, Lx, Ly):
+                        ok = False
+                        # move the blocking neighbour to the front: it is the likeliest to block
+                        # this segment's next trial
+                        nb[a, jj] = nb[a, 0]
+                        nb[a, 0] = b
+                        break
+                if not ok:
+                    break
+        if not ok:
+            continue
+        accepted += 1
+        zsum += newp[2] - pos[i, 2]
+        # wrap the centre of mass into the box, carrying segments and references
+        wx = _wrap_shift(newp[0], lx) if periodic else 0.0
+        wy = _wrap_shift(newp[1], ly) if periodic else 0.0
+        pos[i, 0], pos[i, 1], pos[i, 2] = newp[0] + wx, newp[1] + wy, newp[2]
+        for d in range(4):
+            quat[i, d] = newq[d]
+        moved2 = 0.0
+        for s in range(ns):
+            for e in range(2):
+                seg[i, s, e, 0] = trial[s, e, 0] + wx
+                seg[i, s, e, 1] = trial[s, e, 1] + wy
+                seg[i, s, e, 2] = trial[s, e, 2]
+                ref[i, s, e, 0] += wx
+                ref[i, s, e, 1] += wy
+                ex = seg[i, s, e, 0] - ref[i, s, e, 0]
+                ey = seg[i, s, e, 1] - ref[i, s, e, 1]
+                ez = seg[i, s, e, 2] - ref[i, s, e, 2]
+                moved2 = max(moved2, ex * ex + ey * ey + ez * ez)
+        if moved2 > limit2:
+            ref[i] = seg[i]
+            stamp = _relist(i, ref, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, cutoff,
+                            head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp, cells)
+            if stamp < 0:
+                break
+            relists += 1
+    counts[0], counts[1], counts[2], counts[3] = trials, accepted, relists, stamp
+    return zsum
+
+
+@njit(inline="always")
+def _steady(hist, sweeps, block, tol):
+    """The steady-state rule after ``sweeps`` sweeps: the mean COM height over the latest
+    ``block`` sweeps is lower than over the block before by less than ``tol``."""
+    if sweeps % block != 0 or sweeps < 2 * block:
+        return False
+    new = 0.0
+    old = 0.0
+    for k in range(block):
+        new += hist[sweeps - 1 - k]
+        old += hist[sweeps - 1 - block - k]
+    return (old - new) / block < tol
+
+
+@njit(cache=True)
 def _settle(
     body, ch_seg, ch_t0, ch_t1, ch_half, D, grid, periodic, n, pos, quat, seg, state,
     step, max_angle, skin, block, tol, max_sweeps, acap,
@@ -385,13 +592,8 @@ def _settle(
     Returns (z_history[sweeps], trials, accepted, relists, converged, status);
     status -1 means a neighbour list overflowed ``acap`` (retry larger).
     """
-    lx, ly = grid[0], grid[1]
     ns = body.shape[0]
     nch = ch_seg.shape[0]
-    r = 0.5 * D
-    D2 = D * D
-    Lx = lx if periodic else 0.0
-    Ly = ly if periodic else 0.0
     ncell = int(grid[6] * grid[7] * grid[8])
     head = np.full(ncell, -1, np.int64)
     nxt = np.full(n * nch, -1, np.int64)
@@ -403,161 +605,37 @@ def _settle(
     mark = np.full(n * ns, -1, np.int64)
     cells = np.empty(27, np.int64)
     ref = seg[:n].copy()
-    # bin everything, then list all pairs particle by particle
-    for p in range(n):
-        for k in range(nch):
-            c = p * nch + k
-            ax, ay, az, bx, by, bz = _chunk_ends(ref, p, ch_seg[k], ch_t0[k], ch_t1[k])
-            cen[c, 0], cen[c, 1], cen[c, 2] = 0.5 * (ax + bx), 0.5 * (ay + by), 0.5 * (az + bz)
-            _link(c, _cell_of_point(cen[c, 0], cen[c, 1], cen[c, 2], grid, periodic), head, nxt, prv, cell_of)
-    stamp = 0
     hist = np.empty(max_sweeps)
+    # bin everything, then list all pairs particle by particle
+    _link_all(ref, n, ch_seg, ch_t0, ch_t1, grid, periodic, head, nxt, prv, cell_of, cen)
+    stamp = 0
     for p in range(n):
         stamp = _relist(p, ref, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, D + skin,
                         head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp, cells)
         if stamp < 0:
             return hist[:0].copy(), 0, 0, 0, False, -1
-    # largest end-point displacement of one trial move
-    rmax = 0.0
-    for s in range(ns):
-        for e in range(2):
-            rmax = max(rmax, np.sqrt(body[s, e, 0] ** 2 + body[s, e, 1] ** 2 + body[s, e, 2] ** 2))
-    reach = step + max_angle * rmax
+    reach = step + max_angle * _largest_radius(body)  # largest end-point displacement of one trial
     limit2 = (0.5 * skin - reach) ** 2
-    half = np.empty(ns)
-    for s in range(ns):
-        half[s] = 0.5 * np.sqrt((body[s, 1, 0] - body[s, 0, 0]) ** 2 + (body[s, 1, 1] - body[s, 0, 1]) ** 2
-                                + (body[s, 1, 2] - body[s, 0, 2]) ** 2)
-    trial = np.empty((ns, 2, 3))
-    newq = np.empty(4)
-    newp = np.empty(3)
-    R = np.empty((3, 3))
-    trials = 0
-    accepted = 0
-    relists = 0
-    converged = False
+    half = _half_lengths(body)
+    chunks = (ch_seg, ch_t0, ch_t1, ch_half)
+    lists = (head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, cells)
+    counts = np.array([0, 0, 0, stamp], np.int64)  # trials, accepted, relists, stamp
     zsum = 0.0
     for i in range(n):
         zsum += pos[i, 2]
     sweeps = 0
+    converged = False
     for sweep in range(max_sweeps):
-        for _ in range(n):
-            trials += 1
-            i = int(_uniform(state) * n)
-            u = _uniform(state)
-            phi = 2.0 * np.pi * _uniform(state)
-            rho = np.sqrt(1.0 - u * u)
-            dx, dy, dz = step * rho * np.cos(phi), step * rho * np.sin(phi), -step * u
-            newp[0], newp[1], newp[2] = pos[i, 0] + dx, pos[i, 1] + dy, pos[i, 2] + dz
-            if max_angle > 0.0:
-                aw, ax_, ay_, az_ = _small_rotation(state, max_angle)
-                bw, bx_, by_, bz_ = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-                newq[0] = aw * bw - ax_ * bx_ - ay_ * by_ - az_ * bz_
-                newq[1] = aw * bx_ + ax_ * bw + ay_ * bz_ - az_ * by_
-                newq[2] = aw * by_ - ax_ * bz_ + ay_ * bw + az_ * bx_
-                newq[3] = aw * bz_ + ax_ * by_ - ay_ * bx_ + az_ * bw
-                nq = np.sqrt(newq[0] ** 2 + newq[1] ** 2 + newq[2] ** 2 + newq[3] ** 2)
-                for d in range(4):
-                    newq[d] /= nq
-                _place(body, newp, newq, R, trial)
-            else:
-                for d in range(4):
-                    newq[d] = quat[i, d]
-                for s in range(ns):
-                    for e in range(2):
-                        trial[s, e, 0] = seg[i, s, e, 0] + dx
-                        trial[s, e, 1] = seg[i, s, e, 1] + dy
-                        trial[s, e, 2] = seg[i, s, e, 2] + dz
-            ok = True
-            for s in range(ns):
-                for e in range(2):
-                    if trial[s, e, 2] < r:
-                        ok = False
-                    if not periodic:
-                        if trial[s, e, 0] < r or trial[s, e, 0] > lx - r:
-                            ok = False
-                        if trial[s, e, 1] < r or trial[s, e, 1] > ly - r:
-                            ok = False
-            if ok:
-                for s in range(ns):
-                    a = i * ns + s
-                    px, py, pz = trial[s, 0, 0], trial[s, 0, 1], trial[s, 0, 2]
-                    qx, qy, qz = trial[s, 1, 0], trial[s, 1, 1], trial[s, 1, 2]
-                    mx, my, mz = 0.5 * (px + qx), 0.5 * (py + qy), 0.5 * (pz + qz)
-                    hs = half[s] + D
-                    for jj in range(nb_cnt[a]):
-                        b = nb[a, jj]
-                        pq = b // ns
-                        t = b - pq * ns
-                        ux, uy, uz = seg[pq, t, 0, 0], seg[pq, t, 0, 1], seg[pq, t, 0, 2]
-                        vx, vy, vz = seg[pq, t, 1, 0], seg[pq, t, 1, 1], seg[pq, t, 1, 2]
-                        cx = 0.5 * (ux + vx) - mx
-                        cy = 0.5 * (uy + vy) - my
-                        cz = 0.5 * (uz + vz) - mz
-                        ox = _min_image(cx, Lx) - cx
-                        oy = _min_image(cy, Ly) - cy
-                        reach_ab = hs + half[t]
-                        if (cx + ox) ** 2 + (cy + oy) ** 2 + cz * cz >= reach_ab * reach_ab:
-                            continue
-                        if _seg_dist2(px, py, pz, qx, qy, qz, ux + ox, uy + oy, uz, vx + ox, vy + oy, vz) < D2:
-                            ok = False
-                            # move the blocking neighbour to the front: it is
-                            # the likeliest to block this segment's next trial
-                            nb[a, jj] = nb[a, 0]
-                            nb[a, 0] = b
-                            break
-                    if not ok:
-                        break
-            if not ok:
-                continue
-            accepted += 1
-            zsum += newp[2] - pos[i, 2]
-            # wrap the centre of mass into the box, carrying segments and references
-            wx = 0.0
-            wy = 0.0
-            if periodic:
-                if newp[0] >= lx:
-                    wx = -lx
-                elif newp[0] < 0.0:
-                    wx = lx
-                if newp[1] >= ly:
-                    wy = -ly
-                elif newp[1] < 0.0:
-                    wy = ly
-            pos[i, 0], pos[i, 1], pos[i, 2] = newp[0] + wx, newp[1] + wy, newp[2]
-            for d in range(4):
-                quat[i, d] = newq[d]
-            moved2 = 0.0
-            for s in range(ns):
-                for e in range(2):
-                    seg[i, s, e, 0] = trial[s, e, 0] + wx
-                    seg[i, s, e, 1] = trial[s, e, 1] + wy
-                    seg[i, s, e, 2] = trial[s, e, 2]
-                    ref[i, s, e, 0] += wx
-                    ref[i, s, e, 1] += wy
-                    ex = seg[i, s, e, 0] - ref[i, s, e, 0]
-                    ey = seg[i, s, e, 1] - ref[i, s, e, 1]
-                    ez = seg[i, s, e, 2] - ref[i, s, e, 2]
-                    moved2 = max(moved2, ex * ex + ey * ey + ez * ez)
-            if moved2 > limit2:
-                ref[i] = seg[i]
-                stamp = _relist(i, ref, ch_seg, ch_t0, ch_t1, ch_half, grid, periodic, D + skin,
-                                head, nxt, prv, cell_of, cen, nb, nb_cnt, mark, stamp, cells)
-                if stamp < 0:
-                    return hist[:0].copy(), trials, accepted, relists, False, -1
-                relists += 1
+        zsum = _sweep(n, body, chunks, lists, pos, quat, seg, ref, half, state, D, grid, periodic, step, max_angle,
+                      D + skin, limit2, counts, zsum)
+        if counts[3] < 0:
+            return hist[:0].copy(), counts[0], counts[1], counts[2], False, -1
         hist[sweep] = zsum / n
         sweeps = sweep + 1
-        if sweeps % block == 0 and sweeps >= 2 * block:
-            new = 0.0
-            old = 0.0
-            for k in range(block):
-                new += hist[sweeps - 1 - k]
-                old += hist[sweeps - 1 - block - k]
-            if (old - new) / block < tol:
-                converged = True
-                break
-    return hist[:sweeps].copy(), trials, accepted, relists, converged, 0
+        if _steady(hist, sweeps, block, tol):
+            converged = True
+            break
+    return hist[:sweeps].copy(), counts[0], counts[1], counts[2], converged, 0
 
 
 # ------------------------------------------------------------- measurements
