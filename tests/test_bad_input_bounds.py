@@ -46,13 +46,21 @@ def test_excluded_volume_lengths_are_bounded(args, fragments, capsys):
     assert_one_line(code, err, *fragments)
 
 
-def test_the_largest_lengths_still_build_a_particle():
-    for D, W in ((1.0, 1000.0), (1000.0, 1e6), (1e-6, 14e-6)):
-        for shape in ("u", "z"):
-            s = make_shape(shape, lw=0.3, D=D, W=W)
-            assert math.isfinite(s.volume) and s.volume > 0
-    big = u_particle(1.3, D=1000.0, W=1e6)
-    assert math.isfinite(big.volume) and math.isfinite(big.entangling_area())
+def two_right_angle_corners_volume(lw, D, W):
+    """Closed form of a u or z (arms l = lw W >= D/2): the tubes pi r^2 (W + 2 l), the two end caps
+    4/3 pi r^3, and two right-angle corners r^3 (pi/3 - 4/3) each (outer lune minus inner wedges)."""
+    r, l = D / 2, lw * W
+    return math.pi * r**2 * (W + 2 * l) + 4 / 3 * math.pi * r**3 + 2 * r**3 * (math.pi / 3 - 4 / 3)
+
+
+@pytest.mark.parametrize("lw, D, W", [(0.3, 1.0, 1000.0), (0.3, 1000.0, 1e6), (0.3, 1e-6, 14e-6), (1.3, 1000.0, 1e6)])
+def test_the_largest_lengths_still_build_the_exact_particle(lw, D, W):
+    """At the ends of the D and W ranges the u and the z have their closed-form volume, and the u
+    its entangling area (l - D)(w - 2D)."""
+    want = two_right_angle_corners_volume(lw, D, W)
+    for shape in ("u", "z"):
+        assert make_shape(shape, lw=lw, D=D, W=W).volume == pytest.approx(want, rel=1e-12)
+    assert u_particle(lw, D=D, W=W).entangling_area() == pytest.approx((lw * W - D) * (W - 2 * D), rel=1e-9)
 
 
 # ------------------------------------------------------------------ 2. samples

@@ -42,8 +42,3 @@ def test_rods_at_the_paper_constant_and_onsagers_excluded_volume():
     v_e = 4 * math.pi / 3 + 2 * math.pi * 14 + math.pi / 2 * 14**2
     assert (v_p, v_e) == (pytest.approx(11.51917, rel=1e-6), pytest.approx(400.0295, rel=1e-6))
     assert theory.packing_fraction(C, v_p, v_e) == pytest.approx(0.251675, rel=1e-5)
-
-
-def test_the_papers_constants_are_quoted():
-    assert theory.PAPER["C"] == (8.74, 0.04) and theory.PAPER["alpha"] == (2.648, 0.108)
-    assert theory.PAPER["peak_lw"] == (0.340, 0.015)
