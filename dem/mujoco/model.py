@@ -1,0 +1,353 @@
+"""MJCF model of N rigid staples (exact capsules) on a plate, optionally in a tube, for MuJoCo.
+
+Each staple is one free body carrying one capsule of diameter D per centre-line segment of the
+toolkit's shape (:mod:`dem.geometry`); its mass and inertia are those of the exact swept volume
+(:func:`dem.mujoco.inertia.mass_properties`), set on the body, never summed by MuJoCo from
+overlapping capsules.  Contacts: elliptic friction cones (true static friction, with the
+``noslip`` pass), PGS, a solref time constant of a few time steps.  The plate is a heavy body on a
+slide joint whose position and velocity :class:`PlateDrive` prescribes every step, so that the
+contacts see its velocity.
+
+SI units (m, s, kg).  :func:`build_model` takes a :class:`~dem.liggghts.protocol.ColumnSpec`
+and the staples' poses, so that a run driver can build a column from a preparation's poses.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..liggghts.protocol import G, ColumnSpec, Material
+from .inertia import MassProperties, mass_properties
+
+# ------------------------------------------------------------------ the spec's parameters
+#: How the engine treats every parameter of ColumnSpec (and Material): ``model`` — used by
+#: :func:`build_model`; ``protocol`` — the run's schedule and preparation, for the run driver (the
+#: model does not depend on them); ``default only`` — parameters of LIGGGHTS's soft-sphere contact
+#: law or its sphere chains, which rigid capsules do not have: the default value is read as "the
+#: engine's own contact law" and any other value is refused (:func:`check_spec`).
+PARAM_STATUS: dict[str, tuple[str, str]] = {
+    "lw": ("model", "the staple's centre line (dem.geometry)"),
+    "shape_spec": ("model", "the particle's family (dem.geometry); any planar polyline"),
+    "w": ("model", "backbone length"),
+    "d_over_w": ("model", "capsule diameter D = d_over_w w"),
+    "density": ("model", "mass = density x exact swept volume"),
+    "friction": ("model", "Coulomb coefficient of staple-staple contacts (elliptic cone)"),
+    "wall_friction": ("model", "Coulomb coefficient of staple-plate contacts"),
+    "tube_friction": ("model", "Coulomb coefficient of staple-tube contacts"),
+    "restitution": ("model", "solref damping ratio zeta = -ln e / sqrt(pi^2 + ln^2 e), refused when zeta < "
+                             "EngineSettings.min_dampratio; the measured e differs (docs/dem-engines.md)"),
+    "tube_diameter": ("model", "inner diameter of the tube (walls of boxes)"),
+    "plate_half_width": ("model", "half width of the plate"),
+    "f": ("model", "plate frequency (PlateDrive) and the time step, dt = 1 / (f steps_per_period)"),
+    "seed": ("protocol", "seed of the preparation's poses"),
+    "preset": ("protocol", "base parameter set"),
+    "column_height": ("protocol", "target height of the preparation"),
+    "phi_guess": ("protocol", "packing fraction that sizes the pour"),
+    "gamma_prep": ("protocol", "Gamma of the in-tube shaking (PlateDrive)"),
+    "t_prep": ("protocol", "duration of the in-tube shaking"),
+    "t_collapse": ("protocol", "duration of a collapse"),
+    "t_settle": ("protocol", "settling after the pour"),
+    "t_rest": ("protocol", "rest after shaking"),
+    "ramp_periods": ("protocol", "amplitude ramp (PlateDrive.ramp_time)"),
+    "stop_fraction": ("protocol", "early stop of a collapse"),
+    "chunk_periods": ("protocol", "how often a collapse checks its stop rule"),
+    "phi_prep": ("protocol", "number of staples poured"),
+    "height_tolerance": ("protocol", "top-ups of the preparation"),
+    "t_topup": ("protocol", "shaking after a top-up"),
+    "max_topups": ("protocol", "number of top-ups"),
+    "prep_dump_periods": ("protocol", "frames of the preparation"),
+    "spacing": ("default only", "sphere spacing of a clump: the capsules are exact"),
+    "section_thickness": ("default only", "the capsule's diameter is D"),
+    "section_width": ("default only", "a flat rod (parallel sphere chains) has no capsule form"),
+    "youngs": ("default only", "no contact modulus: contacts are rigid, softened by solref over a few steps"),
+    "poisson": ("default only", "no contact modulus"),
+    "dt_fraction": ("default only", "the time step is EngineSettings.steps_per_period, not a Rayleigh time"),
+    "rolling_friction": ("default only", "no rolling resistance (condim 3)"),
+    "tangential": ("default only", "no tangential spring: a sticking contact is rigid"),
+    "normal": ("default only", "the normal law is MuJoCo's soft constraint (solref, solimp)"),
+    "hooke_velocity": ("default only", "no Hooke spring"),
+    "kt_over_kn": ("default only", "no tangential spring"),
+}
+
+
+def check_spec(spec: ColumnSpec) -> None:
+    """Refuse (one-line InputError) a spec with a parameter this engine cannot honour."""
+    default_spec, default_material = ColumnSpec(lw=spec.lw), Material()
+    for name, (status, why) in PARAM_STATUS.items():
+        if status != "default only":
+            continue
+        on_material = hasattr(default_material, name)
+        value = getattr(spec.material if on_material else spec, name)
+        default = getattr(default_material if on_material else default_spec, name)
+        if value != default:
+            raise InputError(f"{name} = {value!r} cannot be honoured by the MuJoCo engine ({why}); "
+                             f"only its default {default!r} is allowed")
+
+
+# ------------------------------------------------------------------ the engine's own settings
+@dataclass(frozen=True)
+class EngineSettings:
+    """MuJoCo's settings (docs/dem-engines.md gives the measured consequences).
+
+    ``steps_per_period``: time steps per plate period (dt = 1 / (f n)); ``timeconst_steps``: the
+    solref time constant in time steps (MuJoCo's floor is 2); ``impratio``: ratio of frictional
+    to normal impedance (larger: less creep in stick); ``noslip_iterations``: the post-pass that
+    removes the soft model's creep; ``iterations``/``tolerance``: PGS; ``impedance``: solimp's
+    d (constant over the penetration); ``min_dampratio``: the smallest solref damping ratio the
+    spec's restitution may map to — below it a resting contact micro-bounces (a limit cycle of
+    speed ~ g dt) and staples walk down slopes that they should stick on (docs/dem-engines.md:
+    at 2 time steps, ratio 0.55 creeps at 140 um/s on 15 degrees, 0.6 at 4e-5 um/s).
+    """
+
+    steps_per_period: int = 334
+    timeconst_steps: float = 2.0
+    impratio: float = 10.0
+    noslip_iterations: int = 3
+    iterations: int = 100
+    tolerance: float = 1e-10
+    impedance: float = 0.99
+    min_dampratio: float = 0.6
+
+    def validate(self) -> None:
+        def bad(name, allowed):
+            raise InputError(f"{name} must be {allowed}, got {getattr(self, name)!r}")
+
+        for name, lo, hi in (("steps_per_period", 10, 10**7), ("noslip_iterations", 0, 1000),
+                             ("iterations", 1, 10000)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+                bad(name, f"an integer in [{lo}, {hi}]")
+        for name, lo, hi in (("timeconst_steps", 2.0, 100.0), ("impratio", 1.0, 1e4), ("tolerance", 0.0, 1e-2),
+                             ("min_dampratio", 0.0, 2.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
+                bad(name, f"in [{lo:g}, {hi:g}]")
+        if not (isinstance(self.impedance, (int, float)) and 0.5 <= self.impedance < 1.0):
+            bad("impedance", "in [0.5, 1)")
+
+    def dt(self, f: float) -> float:
+        """Time step (s) at plate frequency ``f`` (Hz)."""
+        return 1.0 / (f * self.steps_per_period)
+
+
+def dampratio_restitution(zeta: float) -> float:
+    """The inverse of :func:`restitution_dampratio`: ``e = exp(-pi zeta / sqrt(1 - zeta^2))`` (0 at zeta >= 1)."""
+    return 0.0 if zeta >= 1.0 else math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta * zeta))
+
+
+def contact_dampratio(restitution: float, settings: EngineSettings) -> float:
+    """The solref damping ratio of a spec's ``restitution``, or a one-line InputError when it falls
+    below ``settings.min_dampratio`` (the spec's restitution is then refused, never clamped)."""
+    zeta = restitution_dampratio(restitution)
+    if zeta < settings.min_dampratio:
+        raise InputError(f"restitution = {restitution:g} cannot be honoured by the MuJoCo engine with static friction: "
+                         f"it maps to solref damping ratio {zeta:.3g}, below min_dampratio = {settings.min_dampratio:g} "
+                         f"(resting staples would micro-bounce and creep); allowed: restitution <= "
+                         f"{dampratio_restitution(settings.min_dampratio):.4g}")
+    return zeta
+
+
+def restitution_dampratio(e: float) -> float:
+    """solref's damping ratio for restitution ``e`` of a linear damped oscillator:
+    ``zeta = -ln e / sqrt(pi^2 + ln^2 e)`` (e = 1: 0)."""
+    if not 0.0 < e <= 1.0:
+        raise InputError(f"restitution must be in (0, 1], got {e!r}")
+    le = math.log(e)
+    return -le / math.sqrt(math.pi**2 + le * le)
+
+
+# ------------------------------------------------------------------ poses and the model
+@dataclass(frozen=True)
+class Poses:
+    """Staples' centres of mass (N, 3), m, and orientations as unit quaternions (N, 4), (w, x, y, z)
+    rotating the body frame of :mod:`dem.geometry` into the world."""
+
+    positions: np.ndarray
+    quaternions: np.ndarray
+
+    def __post_init__(self):
+        p = np.asarray(self.positions, float).reshape(-1, 3)
+        q = np.asarray(self.quaternions, float).reshape(-1, 4)
+        if len(p) != len(q):
+            raise InputError(f"poses: {len(p)} positions but {len(q)} quaternions")
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+            raise InputError("poses must be finite numbers")
+        norm = np.linalg.norm(q, axis=1)
+        if np.any(np.abs(norm - 1.0) > 1e-6):
+            raise InputError(f"quaternions must have unit norm, got {norm[np.argmax(np.abs(norm - 1))]:.6g}")
+        object.__setattr__(self, "positions", p)
+        object.__setattr__(self, "quaternions", q / norm[:, None])
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+
+#: Plate thickness (m) and its mass as a multiple of one staple's: heavy enough that contact
+#: impulses within a step do not move it (its position and velocity are reset every step).
+PLATE_THICKNESS = 0.002
+PLATE_MASS_RATIO = 1.0e6
+#: Number of flat walls that make the tube.
+TUBE_WALLS = 32
+
+
+@dataclass(frozen=True)
+class StapleModel:
+    """A compiled model and what a driver needs to run it.
+
+    ``qpos_adr[i]``/``qvel_adr[i]``: the address of staple i's free joint (position 3 + quaternion
+    4; velocity 3 + angular 3); ``plate_qpos``/``plate_qvel``: the plate's slide joint; ``dt`` s.
+    """
+
+    model: object  # mujoco.MjModel
+    mjcf: str
+    spec: ColumnSpec
+    settings: EngineSettings
+    mass: MassProperties
+    n_staples: int
+    dt: float
+    plate_mass: float
+    qpos_adr: np.ndarray
+    qvel_adr: np.ndarray
+    plate_qpos: int
+    plate_qvel: int
+    staple_geoms: np.ndarray = field(repr=False)  # (N, k) geom ids
+    plate_geom: int = -1
+
+    def staple_of_geom(self) -> np.ndarray:
+        """Staple index of every geom (-1: plate or tube)."""
+        out = np.full(self.model.ngeom, -1, dtype=int)
+        for i, ids in enumerate(self.staple_geoms):
+            out[ids] = i
+        return out
+
+
+def _f(x) -> str:
+    return " ".join(f"{float(v):.12g}" for v in np.atleast_1d(x))
+
+
+def build_mjcf(spec: ColumnSpec, poses: Poses, settings: EngineSettings, tube_height: float = 0.0,
+               gravity=(0.0, 0.0, -G)) -> tuple[str, MassProperties, float]:
+    """The MJCF text of the column, the staple's mass properties and the plate's mass (kg).
+
+    ``tube_height`` > 0 adds the tube (walls from the plate's top to that height, m).
+    """
+    check_spec(spec)
+    settings.validate()
+    shape = spec.shape
+    mp = mass_properties(shape, spec.material.density)
+    dt = settings.dt(spec.f)
+    m = spec.material
+    zeta = contact_dampratio(m.restitution, settings)
+    tc = settings.timeconst_steps * dt
+    d = settings.impedance
+    solref = f"{tc:.12g} {zeta:.12g}"
+    solimp = f"{d:.12g} {d:.12g} {shape.D / 2:.12g} 0.5 2"
+    r = shape.D / 2
+    I = mp.inertia
+    inertial = (f'<inertial pos="0 0 0" mass="{mp.mass:.12g}" fullinertia="{I[0, 0]:.12g} {I[1, 1]:.12g} '
+                f'{I[2, 2]:.12g} {I[0, 1]:.12g} {I[0, 2]:.12g} {I[1, 2]:.12g}"/>')
+    capsules = "".join(f'<geom type="capsule" size="{r:.12g}" fromto="{_f(a)} {_f(b)}"/>' for a, b in shape.segments)
+    plate_mass = PLATE_MASS_RATIO * mp.mass
+    hw = spec.plate_half_width
+    lines = [
+        '<mujoco model="staples">',
+        '<compiler inertiafromgeom="false" angle="radian"/>',
+        f'<option timestep="{dt:.12g}" gravity="{_f(gravity)}" cone="elliptic" impratio="{settings.impratio:.12g}" '
+        f'noslip_iterations="{settings.noslip_iterations}" solver="PGS" iterations="{settings.iterations}" '
+        f'tolerance="{settings.tolerance:.12g}" integrator="Euler"/>',
+        '<size memory="512M"/>',
+        "<default>",
+        # staples: contype 1 / conaffinity 1; plate and tube: contype 2 / conaffinity 1 (they touch staples only)
+        f'<geom condim="3" contype="1" conaffinity="1" margin="0" solref="{solref}" solimp="{solimp}" '
+        f'friction="{m.friction:.12g} 0 0"/>',
+        "</default>",
+        "<worldbody>",
+        f'<body name="plate" pos="0 0 0"><joint name="plate" type="slide" axis="0 0 1"/>'
+        f'<inertial pos="0 0 0" mass="{plate_mass:.12g}" diaginertia="1 1 1"/>'
+        f'<geom name="plate" type="box" size="{hw:.12g} {hw:.12g} {PLATE_THICKNESS / 2:.12g}" '
+        f'pos="0 0 {-PLATE_THICKNESS / 2:.12g}" contype="2" priority="1" friction="{m.wall_friction:.12g} 0 0"/>'
+        "</body>",
+    ]
+    if tube_height > 0:
+        R = spec.tube_diameter / 2
+        t = shape.D
+        half_len = (R + t) * math.tan(math.pi / TUBE_WALLS) * 1.05
+        for k in range(TUBE_WALLS):
+            a = 2 * math.pi * k / TUBE_WALLS
+            c = R + t / 2
+            lines.append(
+                f'<geom name="tube{k}" type="box" size="{t / 2:.12g} {half_len:.12g} {tube_height / 2:.12g}" '
+                f'pos="{c * math.cos(a):.12g} {c * math.sin(a):.12g} {tube_height / 2:.12g}" '
+                f'euler="0 0 {a:.12g}" contype="2" priority="1" friction="{m.tube_friction:.12g} 0 0"/>')
+    for i, (p, q) in enumerate(zip(poses.positions, poses.quaternions)):
+        lines.append(f'<body name="s{i}" pos="{_f(p)}" quat="{_f(q)}"><freejoint name="s{i}"/>{inertial}{capsules}</body>')
+    lines += ["</worldbody>", "</mujoco>"]
+    return "\n".join(lines) + "\n", mp, plate_mass
+
+
+def build_model(spec: ColumnSpec, poses: Poses, settings: EngineSettings | None = None, tube_height: float = 0.0,
+                gravity=(0.0, 0.0, -G)) -> StapleModel:
+    """Compile the column (:func:`build_mjcf`) into a :class:`StapleModel`."""
+    import mujoco
+
+    settings = settings or EngineSettings()
+    mjcf, mp, plate_mass = build_mjcf(spec, poses, settings, tube_height, gravity)
+    model = mujoco.MjModel.from_xml_string(mjcf)
+    n = len(poses)
+    jnt = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"s{i}") for i in range(n)]
+    plate_j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "plate")
+    bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"s{i}") for i in range(n)]
+    geoms = np.array([np.flatnonzero(model.geom_bodyid == b) for b in bodies]).reshape(n, -1)
+    return StapleModel(
+        model=model, mjcf=mjcf, spec=spec, settings=settings, mass=mp, n_staples=n, dt=float(model.opt.timestep),
+        plate_mass=plate_mass, qpos_adr=np.array(model.jnt_qposadr[jnt], int),
+        qvel_adr=np.array(model.jnt_dofadr[jnt], int), plate_qpos=int(model.jnt_qposadr[plate_j]),
+        plate_qvel=int(model.jnt_dofadr[plate_j]), staple_geoms=geoms,
+        plate_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "plate"))
+
+
+# ------------------------------------------------------------------ the plate's motion
+@dataclass(frozen=True)
+class PlateDrive:
+    """Prescribed plate height z(t) = A(t) sin(omega t), A(t) = A min(1, t / ramp_time) (m, s).
+
+    :meth:`apply` sets the plate's position and velocity at ``data.time`` and the force that
+    gives it the prescribed acceleration against gravity, before each ``mj_step``.
+    """
+
+    amplitude: float = 0.0
+    f: float = 30.0
+    ramp_time: float = 0.0
+
+    @classmethod
+    def at_gamma(cls, gamma: float, f: float, ramp_time: float = 0.0) -> PlateDrive:
+        """Peak acceleration ``gamma`` g at frequency ``f`` (Hz)."""
+        return cls(gamma * G / (2 * math.pi * f) ** 2, f, ramp_time)
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        """(z, dz/dt, d2z/dt2) at time t."""
+        w = 2 * math.pi * self.f
+        if self.ramp_time > 0 and t < self.ramp_time:
+            A, dA = self.amplitude * t / self.ramp_time, self.amplitude / self.ramp_time
+        else:
+            A, dA = self.amplitude, 0.0
+        s, c = math.sin(w * t), math.cos(w * t)
+        return A * s, dA * s + A * w * c, 2 * dA * w * c - A * w * w * s
+
+    def apply(self, sm: StapleModel, data) -> None:
+        z, v, a = self.state(float(data.time))
+        data.qpos[sm.plate_qpos] = z
+        data.qvel[sm.plate_qvel] = v
+        data.qfrc_applied[sm.plate_qvel] = sm.plate_mass * (a - float(sm.model.opt.gravity[2]))
+
+
+def step(sm: StapleModel, data, drive: PlateDrive, n: int = 1) -> None:
+    """Advance ``n`` steps with the plate prescribed by ``drive``."""
+    import mujoco
+
+    for _ in range(n):
+        drive.apply(sm, data)
+        mujoco.mj_step(sm.model, data)

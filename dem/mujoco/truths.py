@@ -1,0 +1,321 @@
+"""Single-staple truths of the MuJoCo engine against closed forms (and a small pile's overlaps).
+
+* :func:`creep` — a staple lying on an incline below its friction angle must stay put;
+* :func:`slide` — above it, it slides with a = g (sin theta - mu cos theta);
+* :func:`takeoff` — on a plate z = A sin(omega t) it stays in contact for Gamma < 1 and leaves
+  it at the phase where sin(phi) = 1 / Gamma otherwise;
+* :func:`restitution` — the coefficient of restitution of a flat drop, against the spec's;
+* :func:`pile_overlaps` — the largest overlaps, over the capsule radius, of a settled pile.
+
+An incline is the plate with gravity tilted by theta about the y axis.  The u (l/w = 0.4) of the
+experiment, SI units.  ``python -m dem.mujoco.truths --json`` prints every figure.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from ..errors import DemError
+from ..liggghts.protocol import G, ColumnSpec, column_spec
+from .model import EngineSettings, PlateDrive, Poses, StapleModel, build_model, contact_dampratio, step
+
+#: The staples' friction coefficient and restitution in the truths (restitution: the largest
+#: that the default EngineSettings honours is 0.095).
+MU = 0.4
+RESTITUTION = 0.09
+
+
+def truth_spec(mu: float = MU, restitution: float = RESTITUTION, lw: float = 0.4) -> ColumnSpec:
+    """The experiment's u with friction ``mu`` on every pair and the given restitution."""
+    return column_spec(lw, friction=mu, wall_friction=mu, tube_friction=mu, restitution=restitution)
+
+
+def _flat_staple(spec: ColumnSpec, settings: EngineSettings, gravity=(0.0, 0.0, -G), height: float = 0.0):
+    """One staple lying flat (its plane horizontal) ``height`` above the plate; (model, data)."""
+    import mujoco
+
+    sm = build_model(spec, Poses([[0.0, 0.0, spec.D / 2 + height]], [[1.0, 0.0, 0.0, 0.0]]), settings,
+                     gravity=gravity)
+    return sm, mujoco.MjData(sm.model)
+
+
+def _tilted(theta_deg: float):
+    th = math.radians(theta_deg)
+    return (G * math.sin(th), 0.0, -G * math.cos(th))
+
+
+# ------------------------------------------------------------------ records
+@dataclass(frozen=True)
+class CreepTruth:
+    """Mean speed down the slope (um/s) over ``window`` s after ``settle`` s at rest."""
+
+    theta_deg: float
+    mu: float
+    noslip_iterations: int
+    dampratio: float
+    speed_um_s: float
+    settle: float
+    window: float
+    limit_um_s: float = 0.1
+
+    @property
+    def passed(self) -> bool:
+        return abs(self.speed_um_s) < self.limit_um_s
+
+
+@dataclass(frozen=True)
+class SlideTruth:
+    """Acceleration down the slope (m/s^2) fitted over ``window`` s, against g (sin - mu cos)."""
+
+    theta_deg: float
+    mu: float
+    acceleration: float
+    expected: float
+    window: float
+
+    @property
+    def relative_error(self) -> float:
+        return self.acceleration / self.expected - 1.0
+
+    @property
+    def passed(self) -> bool:
+        return abs(self.relative_error) < 0.02
+
+
+@dataclass(frozen=True)
+class TakeoffTruth:
+    """Contact with a plate z = A sin(2 pi f t) over ``periods`` periods.
+
+    ``always_in_contact``: the staple touched the plate at every step; ``phase``: the plate's
+    phase (rad) where the staple's normal force first reaches zero (linear interpolation of the
+    force record), ``expected`` asin(1 / Gamma) (nan for Gamma <= 1).
+    """
+
+    gamma: float
+    f: float
+    steps_per_period: int
+    periods: int
+    always_in_contact: bool
+    phase: float
+    expected: float
+
+    @property
+    def error(self) -> float:
+        return self.phase - self.expected
+
+    @property
+    def passed(self) -> bool:
+        if self.gamma <= 1.0:
+            return self.always_in_contact
+        return (not self.always_in_contact) and abs(self.error) < 0.02
+
+
+@dataclass(frozen=True)
+class RestitutionTruth:
+    """A flat drop from ``height`` m: e = -v_after / v_before (vertical, centre of mass)."""
+
+    spec_restitution: float
+    dampratio: float
+    timeconst_steps: float
+    height: float
+    v_before: float
+    v_after: float
+
+    @property
+    def e(self) -> float:
+        return -self.v_after / self.v_before
+
+
+@dataclass(frozen=True)
+class OverlapTruth:
+    """Overlaps (capsule penetration depth over r = D/2) of a pile settled for ``settle`` s."""
+
+    n_staples: int
+    settle: float
+    contacts: int
+    max_overlap_over_r: float
+    median_overlap_over_r: float
+    max_speed: float  # m/s, the fastest staple at the end
+
+
+# ------------------------------------------------------------------ truths
+def creep(theta_deg: float = 15.0, noslip_iterations: int = 3, settle: float = 0.2, window: float = 0.3,
+          spec: ColumnSpec | None = None, settings: EngineSettings | None = None) -> CreepTruth:
+    """A staple lying on an incline of ``theta_deg``: its mean speed down the slope."""
+    spec = spec or truth_spec()
+    settings = replace(settings or EngineSettings(), noslip_iterations=noslip_iterations)
+    sm, data = _flat_staple(spec, settings, _tilted(theta_deg))
+    a = sm.qpos_adr[0]
+    step(sm, data, PlateDrive(), int(round(settle / sm.dt)))
+    x0, n = float(data.qpos[a]), int(round(window / sm.dt))
+    step(sm, data, PlateDrive(), n)
+    speed = (float(data.qpos[a]) - x0) / (n * sm.dt)
+    return CreepTruth(theta_deg, spec.material.wall_friction, noslip_iterations,
+                      contact_dampratio(spec.material.restitution, settings), speed * 1e6, settle, window)
+
+
+def slide(theta_deg: float = 30.0, start: float = 0.02, window: float = 0.1, spec: ColumnSpec | None = None,
+          settings: EngineSettings | None = None) -> SlideTruth:
+    """A staple released on an incline steeper than its friction angle: its fitted acceleration."""
+    spec = spec or truth_spec()
+    settings = settings or EngineSettings()
+    sm, data = _flat_staple(spec, settings, _tilted(theta_deg))
+    a = sm.qpos_adr[0]
+    step(sm, data, PlateDrive(), int(round(start / sm.dt)))
+    t, x = [], []
+    for _ in range(int(round(window / sm.dt))):
+        step(sm, data, PlateDrive())
+        t.append(float(data.time))
+        x.append(float(data.qpos[a]))
+    acc = 2.0 * np.polyfit(np.array(t) - t[0], np.array(x), 2)[0]
+    th, mu = math.radians(theta_deg), spec.material.wall_friction
+    return SlideTruth(theta_deg, mu, float(acc), G * (math.sin(th) - mu * math.cos(th)), window)
+
+
+def _plate_force(sm: StapleModel, data) -> tuple[float, int]:
+    """Total normal force (N) of the staple-plate contacts and their number."""
+    import mujoco
+
+    total, n = 0.0, 0
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if sm.plate_geom in (c.geom1, c.geom2):
+            mujoco.mj_contactForce(sm.model, data, i, f6)
+            total += f6[0]
+            n += 1
+    return total, n
+
+
+def takeoff(gamma: float, f: float = 30.0, periods: int = 3, spec: ColumnSpec | None = None,
+            settings: EngineSettings | None = None) -> TakeoffTruth:
+    """A staple lying on a plate that moves as z = A sin(2 pi f t) from t = 0, the staple moving
+    with it: does it keep touching, and at which phase does its normal force vanish?"""
+    spec = replace(spec or truth_spec(), f=f)
+    settings = settings or EngineSettings()
+    sm, data = _flat_staple(spec, settings)
+    drive = PlateDrive.at_gamma(gamma, f)
+    import mujoco
+
+    mujoco.mj_forward(sm.model, data)
+    data.qvel[sm.qvel_adr[0] + 2] = drive.state(0.0)[1]
+    # let the resting penetration form under the plate's motion before the first take-off window
+    times, forces, touching = [], [], []
+    for _ in range(periods * settings.steps_per_period):
+        t = float(data.time)
+        step(sm, data, drive)
+        force, n = _plate_force(sm, data)
+        times.append(t)
+        forces.append(force)
+        touching.append(n > 0)
+    forces, times = np.array(forces), np.array(times)
+    always = bool(np.all(touching))
+    phase = math.nan
+    if not always:
+        k = int(np.argmax(forces <= 0.0))  # the first step without a pushing contact
+        if k >= 2:
+            f0, f1 = forces[k - 1], forces[k - 2]
+            # the force falls linearly through zero (m g (1 - Gamma sin phi) near take-off)
+            t_zero = times[k - 1] + f0 / (f1 - f0) * (times[k - 1] - times[k - 2])
+            phase = (2 * math.pi * f * t_zero) % (2 * math.pi)
+    expected = math.asin(1.0 / gamma) if gamma > 1.0 else math.nan
+    return TakeoffTruth(gamma, f, settings.steps_per_period, periods, always, phase, expected)
+
+
+def restitution(height: float = 0.005, spec: ColumnSpec | None = None,
+                settings: EngineSettings | None = None) -> RestitutionTruth:
+    """A staple dropped flat from ``height`` m onto the plate: its vertical speeds just before the
+    first contact and just after the last."""
+    spec = spec or truth_spec()
+    settings = settings or EngineSettings()
+    sm, data = _flat_staple(spec, settings, height=height)
+    vz = sm.qvel_adr[0] + 2
+    before = after = math.nan
+    touched = False
+    for _ in range(int(round(0.2 / sm.dt))):
+        v = float(data.qvel[vz])
+        step(sm, data, PlateDrive())
+        if data.ncon and not touched:
+            touched, before = True, v
+        elif touched and not data.ncon:
+            after = float(data.qvel[vz])
+            break
+    return RestitutionTruth(spec.material.restitution, contact_dampratio(spec.material.restitution, settings),
+                            settings.timeconst_steps, height, before, after)
+
+
+def pile_overlaps(n: int = 20, settle: float = 0.6, seed: int = 1, spec: ColumnSpec | None = None,
+                  settings: EngineSettings | None = None) -> OverlapTruth:
+    """``n`` staples dropped into the tube from a loose random stack and left ``settle`` s."""
+    import mujoco
+
+    from .pour import loose_stack
+
+    spec = spec or truth_spec()
+    settings = settings or EngineSettings()
+    R = spec.tube_diameter / 2
+    poses = loose_stack(spec.shape, n, R, seed)
+    sm = build_model(spec, poses, settings, tube_height=float(poses.positions[:, 2].max()) + spec.w)
+    data = mujoco.MjData(sm.model)
+    step(sm, data, PlateDrive(), int(round(settle / sm.dt)))
+    depth = np.array([-data.contact[i].dist for i in range(data.ncon)])
+    depth = np.clip(depth, 0.0, None) / (spec.D / 2)
+    speeds = np.array([np.linalg.norm(data.qvel[a:a + 3]) for a in sm.qvel_adr])
+    return OverlapTruth(n, settle, int(data.ncon), float(depth.max(initial=0.0)),
+                        float(np.median(depth)) if len(depth) else 0.0, float(speeds.max()))
+
+
+def all_truths() -> dict:
+    """Every truth at the engine's default settings (and the creep at the spec's default restitution)."""
+    out = {
+        "settings": asdict(EngineSettings()),
+        "creep_noslip0": creep(noslip_iterations=0),
+        "creep_noslip3": creep(noslip_iterations=3),
+        "slide": slide(),
+        "takeoff_0.8": takeoff(0.8),
+        "takeoff_1.5": takeoff(1.5),
+        "takeoff_2": takeoff(2.0),
+        "restitution": restitution(),
+        "pile": pile_overlaps(),
+    }
+    # the spec's default restitution, 0.5, is refused at the defaults: what it would do at 5 steps
+    soft = EngineSettings(timeconst_steps=5.0, min_dampratio=0.0)
+    out["restitution_e0.5_tc5"] = restitution(spec=truth_spec(restitution=0.5), settings=soft)
+    out["creep_e0.5_tc5"] = creep(spec=truth_spec(restitution=0.5), settings=soft)
+    return out
+
+
+def _plain(value):
+    if hasattr(value, "__dataclass_fields__"):
+        d = asdict(value)
+        for name in ("passed", "relative_error", "error", "e"):
+            if hasattr(type(value), name):
+                d[name] = getattr(value, name)
+        return d
+    return value
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m dem.mujoco.truths", description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    args = parser.parse_args(argv)
+    try:
+        figures = {k: _plain(v) for k, v in all_truths().items()}
+    except DemError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(figures, indent=2, default=float))
+    else:
+        for k, v in figures.items():
+            print(k, v)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
