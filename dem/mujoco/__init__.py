@@ -1,0 +1,6 @@
+"""The MuJoCo engine: rigid staples made of exact capsules, with true static friction.
+
+Optional (``pip install 'dem-entangled[mujoco]'``): :mod:`dem.mujoco.model` builds the MJCF model
+from a ColumnSpec and the staples' poses, :mod:`dem.mujoco.truths` checks it against closed forms
+(docs/dem-engines.md).  Nothing here imports ``mujoco`` at import time.
+"""

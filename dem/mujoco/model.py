@@ -338,9 +338,16 @@ class PlateDrive:
         return A * s, dA * s + A * w * c, 2 * dA * w * c - A * w * w * s
 
     def apply(self, sm: StapleModel, data) -> None:
-        z, v, a = self.state(float(data.time))
+        """Set the plate for the step from ``data.time``: its position z(t), the acceleration
+        z''(t) (as an applied force against gravity) and the velocity that makes MuJoCo's
+        semi-implicit Euler step land exactly on z(t + dt).  Resetting the position to z(t)
+        after a plain Euler step instead would jump it by ~ dt^2 z''/2 per step, far more
+        than a resting contact's penetration, and make resting staples chatter."""
+        t, dt = float(data.time), sm.dt
+        z, _, a = self.state(t)
+        z_next = self.state(t + dt)[0]
         data.qpos[sm.plate_qpos] = z
-        data.qvel[sm.plate_qvel] = v
+        data.qvel[sm.plate_qvel] = (z_next - z) / dt - dt * a
         data.qfrc_applied[sm.plate_qvel] = sm.plate_mass * (a - float(sm.model.opt.gravity[2]))
 
 

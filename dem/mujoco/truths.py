@@ -65,7 +65,7 @@ class CreepTruth:
 
     @property
     def passed(self) -> bool:
-        return abs(self.speed_um_s) < self.limit_um_s
+        return bool(abs(self.speed_um_s) < self.limit_um_s)
 
 
 @dataclass(frozen=True)
@@ -84,16 +84,16 @@ class SlideTruth:
 
     @property
     def passed(self) -> bool:
-        return abs(self.relative_error) < 0.02
+        return bool(abs(self.relative_error) < 0.02)
 
 
 @dataclass(frozen=True)
 class TakeoffTruth:
     """Contact with a plate z = A sin(2 pi f t) over ``periods`` periods.
 
-    ``always_in_contact``: the staple touched the plate at every step; ``phase``: the plate's
-    phase (rad) where the staple's normal force first reaches zero (linear interpolation of the
-    force record), ``expected`` asin(1 / Gamma) (nan for Gamma <= 1).
+    ``always_in_contact``: the staple pushed on the plate at every step; ``phase``: the plate's
+    phase (rad) of the first take-off, fitted to the position record (:func:`takeoff`);
+    ``expected`` asin(1 / Gamma) (nan for Gamma <= 1).
     """
 
     gamma: float
@@ -112,7 +112,7 @@ class TakeoffTruth:
     def passed(self) -> bool:
         if self.gamma <= 1.0:
             return self.always_in_contact
-        return (not self.always_in_contact) and abs(self.error) < 0.02
+        return bool((not self.always_in_contact) and abs(self.error) < 0.02)
 
 
 @dataclass(frozen=True)
@@ -195,36 +195,50 @@ def _plate_force(sm: StapleModel, data) -> tuple[float, int]:
 def takeoff(gamma: float, f: float = 30.0, periods: int = 3, spec: ColumnSpec | None = None,
             settings: EngineSettings | None = None) -> TakeoffTruth:
     """A staple lying on a plate that moves as z = A sin(2 pi f t) from t = 0, the staple moving
-    with it: does it keep touching, and at which phase does its normal force vanish?"""
+    with it: does it keep touching, and at which phase does it leave the plate?
+
+    The take-off time t0 is fitted to the position record of the first flight: the gap between
+    the staple's underside and the plate against that of a free flight launched from the plate
+    at t0 (the plate's known motion, ballistic staple), over the flight's first 0.1 period.
+    """
+    import mujoco
+    from scipy.optimize import minimize_scalar
+
     spec = replace(spec or truth_spec(), f=f)
     settings = settings or EngineSettings()
     sm, data = _flat_staple(spec, settings)
     drive = PlateDrive.at_gamma(gamma, f)
-    import mujoco
-
     mujoco.mj_forward(sm.model, data)
     data.qvel[sm.qvel_adr[0] + 2] = drive.state(0.0)[1]
-    # let the resting penetration form under the plate's motion before the first take-off window
-    times, forces, touching = [], [], []
+    z_adr, r = sm.qpos_adr[0] + 2, spec.D / 2
+    times, gaps, touching = [], [], []
     for _ in range(periods * settings.steps_per_period):
-        t = float(data.time)
         step(sm, data, drive)
         force, n = _plate_force(sm, data)
-        times.append(t)
-        forces.append(force)
-        touching.append(n > 0)
-    forces, times = np.array(forces), np.array(times)
+        times.append(float(data.time))
+        gaps.append(float(data.qpos[z_adr]) - r - float(data.qpos[sm.plate_qpos]))
+        touching.append(n > 0 and force > 0.0)
+    times, gaps, touching = np.array(times), np.array(gaps), np.array(touching)
     always = bool(np.all(touching))
     phase = math.nan
     if not always:
-        k = int(np.argmax(forces <= 0.0))  # the first step without a pushing contact
-        if k >= 2:
-            f0, f1 = forces[k - 1], forces[k - 2]
-            # the force falls linearly through zero (m g (1 - Gamma sin phi) near take-off)
-            t_zero = times[k - 1] + f0 / (f1 - f0) * (times[k - 1] - times[k - 2])
-            phase = (2 * math.pi * f * t_zero) % (2 * math.pi)
+        k = int(np.argmax(~touching))  # the first step that ends without a pushing contact
+        period = 1.0 / f
+        back = np.flatnonzero(touching[k:])
+        end = k + (int(back[0]) if len(back) else len(touching) - k)
+        sel = slice(k, max(k + 2, min(end, k + int(0.1 * settings.steps_per_period))))
+        t, gap = times[sel], gaps[sel]
+
+        def flight_gap(t0):
+            z0, v0, _ = drive.state(t0)
+            return z0 + v0 * (t - t0) - 0.5 * G * (t - t0) ** 2 - np.array([drive.state(x)[0] for x in t])
+
+        fit = minimize_scalar(lambda t0: float(np.sum((flight_gap(t0) - gap) ** 2)),
+                              bounds=(times[k] - 0.1 * period, times[k]), method="bounded",
+                              options={"xatol": 1e-9 * period})
+        phase = (2 * math.pi * f * fit.x) % (2 * math.pi)
     expected = math.asin(1.0 / gamma) if gamma > 1.0 else math.nan
-    return TakeoffTruth(gamma, f, settings.steps_per_period, periods, always, phase, expected)
+    return TakeoffTruth(gamma, f, settings.steps_per_period, periods, always, float(phase), expected)
 
 
 def restitution(height: float = 0.005, spec: ColumnSpec | None = None,
