@@ -117,18 +117,30 @@ class TakeoffTruth:
 
 @dataclass(frozen=True)
 class RestitutionTruth:
-    """A flat drop from ``height`` m: e = -v_after / v_before (vertical, centre of mass)."""
+    """Flat drops from ``heights`` m: e = -v_after / v_before (vertical, centre of mass) of each.
+
+    The drops' heights differ by fractions of a step's fall, so that the contact starts at
+    different points within a time step: where the contact lasts only a few steps, e depends on
+    that point, and the spread (``e_min``, ``e_max``) says how much.
+    """
 
     spec_restitution: float
     dampratio: float
     timeconst_steps: float
-    height: float
-    v_before: float
-    v_after: float
+    heights: tuple
+    e_each: tuple
 
     @property
     def e(self) -> float:
-        return -self.v_after / self.v_before
+        return float(np.mean(self.e_each))
+
+    @property
+    def e_min(self) -> float:
+        return float(np.min(self.e_each))
+
+    @property
+    def e_max(self) -> float:
+        return float(np.max(self.e_each))
 
 
 @dataclass(frozen=True)
@@ -241,26 +253,30 @@ def takeoff(gamma: float, f: float = 30.0, periods: int = 3, spec: ColumnSpec | 
     return TakeoffTruth(gamma, f, settings.steps_per_period, periods, always, float(phase), expected)
 
 
-def restitution(height: float = 0.005, spec: ColumnSpec | None = None,
-                settings: EngineSettings | None = None) -> RestitutionTruth:
-    """A staple dropped flat from ``height`` m onto the plate: its vertical speeds just before the
-    first contact and just after the last."""
-    spec = spec or truth_spec()
-    settings = settings or EngineSettings()
+def _drop(spec: ColumnSpec, settings: EngineSettings, height: float) -> float:
+    """e of one flat drop from ``height`` m: vertical speeds just before the first contact and
+    just after the last."""
     sm, data = _flat_staple(spec, settings, height=height)
     vz = sm.qvel_adr[0] + 2
-    before = after = math.nan
-    touched = False
+    before = math.nan
     for _ in range(int(round(0.2 / sm.dt))):
         v = float(data.qvel[vz])
         step(sm, data, PlateDrive())
-        if data.ncon and not touched:
-            touched, before = True, v
-        elif touched and not data.ncon:
-            after = float(data.qvel[vz])
-            break
+        if data.ncon and math.isnan(before):
+            before = v
+        elif not math.isnan(before) and not data.ncon:
+            return -float(data.qvel[vz]) / before
+    return 0.0  # never left the plate
+
+
+def restitution(heights=tuple(np.linspace(0.004, 0.006, 9)), spec: ColumnSpec | None = None,
+                settings: EngineSettings | None = None) -> RestitutionTruth:
+    """A staple dropped flat onto the plate from each of ``heights`` (m)."""
+    spec = spec or truth_spec()
+    settings = settings or EngineSettings()
+    heights = tuple(float(h) for h in np.atleast_1d(heights))
     return RestitutionTruth(spec.material.restitution, contact_dampratio(spec.material.restitution, settings),
-                            settings.timeconst_steps, height, before, after)
+                            settings.timeconst_steps, heights, tuple(_drop(spec, settings, h) for h in heights))
 
 
 def pile_overlaps(n: int = 20, settle: float = 0.6, seed: int = 1, spec: ColumnSpec | None = None,
@@ -307,7 +323,7 @@ def all_truths() -> dict:
 def _plain(value):
     if hasattr(value, "__dataclass_fields__"):
         d = asdict(value)
-        for name in ("passed", "relative_error", "error", "e"):
+        for name in ("passed", "relative_error", "error", "e", "e_min", "e_max"):
             if hasattr(type(value), name):
                 d[name] = getattr(value, name)
         return d
