@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup liggghts demo test bench bench-dem bench-campaign clean clean-cache
+.PHONY: setup liggghts demo test bench bench-dem bench-campaign bench-engines clean clean-cache
 
 setup: $(STAMP) liggghts
 
@@ -38,6 +38,10 @@ bench: $(STAMP)
 
 bench-dem: setup
 	$(BIN)/python benchmarks/bench_dem.py
+
+bench-engines: $(STAMP)  ## the MuJoCo engine's speed on a poured column (needs the optional extra: pip install -e '.[mujoco]')
+	$(BIN)/python -m pip install --quiet -e '.[mujoco]'
+	$(BIN)/python benchmarks/bench_engines.py
 
 bench-campaign: setup
 	$(BIN)/python benchmarks/bench_campaign.py

@@ -1,0 +1,92 @@
+"""Speed of the MuJoCo engine on a column of u-staples poured into the tube.
+
+A loose random stack (dem.mujoco.pour, packing fraction 0.05) of N u-staples (l/w = 0.4, the
+experiment's size) falls into the tube and piles up on the plate; the run is timed in windows,
+with the noslip pass off and on.  Reported per window: steps/s, core-seconds per simulated second
+(process CPU time, one thread) and the number of contacts.
+
+    python benchmarks/bench_engines.py            # N = 220, 0.4 s simulated, noslip 0 and 3
+    python benchmarks/bench_engines.py --quick    # N = 40, a few seconds
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from dem.mujoco.model import EngineSettings, PlateDrive, build_model, step  # noqa: E402
+from dem.mujoco.pour import loose_stack  # noqa: E402
+from dem.mujoco.truths import truth_spec  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Window:
+    """One timed stretch of the pour."""
+
+    t_end: float  # simulated s at its end
+    steps: int
+    wall_s: float
+    cpu_s: float
+    contacts_mean: float
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.steps / self.wall_s
+
+    def core_s_per_sim_s(self, dt: float) -> float:
+        return self.cpu_s / (self.steps * dt)
+
+
+def pour(n: int, t_total: float, windows: int, noslip: int, seed: int = 1) -> tuple[list[Window], float]:
+    import mujoco
+
+    spec = truth_spec()
+    settings = replace(EngineSettings(), noslip_iterations=noslip)
+    poses = loose_stack(spec.shape, n, spec.tube_diameter / 2, seed)
+    sm = build_model(spec, poses, settings, tube_height=float(poses.positions[:, 2].max()) + spec.w)
+    data = mujoco.MjData(sm.model)
+    drive = PlateDrive()
+    per = max(1, int(round(t_total / windows / sm.dt)))
+    out = []
+    for _ in range(windows):
+        contacts = 0
+        w0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(per):
+            step(sm, data, drive)
+            contacts += data.ncon
+        out.append(Window(float(data.time), per, time.perf_counter() - w0, time.process_time() - c0, contacts / per))
+    return out, sm.dt
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="40 staples, 0.03 s: a few seconds")
+    parser.add_argument("--n", type=int, default=None, help="number of staples (default 220; quick 40)")
+    parser.add_argument("--time", type=float, default=None, help="simulated seconds (default 0.4; quick 0.03)")
+    parser.add_argument("--json", action="store_true", help="print the windows as JSON")
+    args = parser.parse_args(argv)
+    n = args.n or (40 if args.quick else 220)
+    t_total = args.time or (0.03 if args.quick else 0.4)
+    windows = 3 if args.quick else 8
+    report = {}
+    for noslip in (0, 3):
+        rows, dt = pour(n, t_total, windows, noslip)
+        report[f"noslip{noslip}"] = [{**asdict(w), "steps_per_s": w.steps_per_s,
+                                      "core_s_per_sim_s": w.core_s_per_sim_s(dt)} for w in rows]
+        if not args.json:
+            print(f"N = {n}, noslip_iterations = {noslip}, dt = {dt:.3g} s")
+            print("  t_sim (s)  contacts  steps/s  core-s per sim s")
+            for w in rows:
+                print(f"  {w.t_end:9.3f}  {w.contacts_mean:8.0f}  {w.steps_per_s:7.0f}  {w.core_s_per_sim_s(dt):10.1f}")
+    if args.json:
+        print(json.dumps(report, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
