@@ -2,8 +2,8 @@
 
 A loose random stack (dem.mujoco.pour, packing fraction 0.05) of N u-staples (l/w = 0.4, the
 experiment's size) falls into the tube and piles up on the plate; the run is timed in windows,
-with the noslip pass off and on.  Reported per window: steps/s, core-seconds per simulated second
-(process CPU time, one thread) and the number of contacts.
+with the noslip pass off and on.  Reported per window: steps per wall second and per core-second,
+core-seconds per simulated second (process CPU time, one thread) and the mean number of contacts.
 
     python benchmarks/bench_engines.py            # N = 220, 0.4 s simulated, noslip 0 and 3
     python benchmarks/bench_engines.py --quick    # N = 40, a few seconds
@@ -36,7 +36,13 @@ class Window:
 
     @property
     def steps_per_s(self) -> float:
+        """Steps per wall-clock second (depends on the machine's load)."""
         return self.steps / self.wall_s
+
+    @property
+    def steps_per_core_s(self) -> float:
+        """Steps per second of this process's CPU time (robust to a loaded machine)."""
+        return self.steps / self.cpu_s
 
     def core_s_per_sim_s(self, dt: float) -> float:
         return self.cpu_s / (self.steps * dt)
@@ -76,13 +82,14 @@ def main(argv=None) -> int:
     report = {}
     for noslip in (0, 3):
         rows, dt = pour(n, t_total, windows, noslip)
-        report[f"noslip{noslip}"] = [{**asdict(w), "steps_per_s": w.steps_per_s,
+        report[f"noslip{noslip}"] = [{**asdict(w), "steps_per_s": w.steps_per_s, "steps_per_core_s": w.steps_per_core_s,
                                       "core_s_per_sim_s": w.core_s_per_sim_s(dt)} for w in rows]
         if not args.json:
             print(f"N = {n}, noslip_iterations = {noslip}, dt = {dt:.3g} s")
-            print("  t_sim (s)  contacts  steps/s  core-s per sim s")
+            print("  t_sim (s)  contacts  steps/s (wall)  steps/core-s  core-s per sim s")
             for w in rows:
-                print(f"  {w.t_end:9.3f}  {w.contacts_mean:8.0f}  {w.steps_per_s:7.0f}  {w.core_s_per_sim_s(dt):10.1f}")
+                print(f"  {w.t_end:9.3f}  {w.contacts_mean:8.0f}  {w.steps_per_s:14.0f}  {w.steps_per_core_s:12.0f}  "
+                      f"{w.core_s_per_sim_s(dt):16.1f}")
     if args.json:
         print(json.dumps(report, indent=2))
     return 0

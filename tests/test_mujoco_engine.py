@@ -16,7 +16,7 @@ from dem.mc.reference import segment_distance  # noqa: E402
 from dem.mujoco import truths  # noqa: E402
 from dem.mujoco.inertia import mass_properties  # noqa: E402
 from dem.mujoco.model import (PARAM_STATUS, EngineSettings, PlateDrive, Poses, build_mjcf,  # noqa: E402
-                              build_model, check_spec, step)
+                              build_model, check_spec, mean_scheme_restitution, step)
 from dem.mujoco.pour import loose_stack  # noqa: E402
 
 SHAPES = [u_particle(0.4), u_particle(0.0), u_particle(1.3), make_shape("z", lw=0.5),
@@ -105,10 +105,10 @@ def test_unsupported_parameters_are_refused(name, value):
 
 
 def test_restitution_below_the_stick_floor_is_refused():
-    with pytest.raises(InputError, match="restitution = 0.5 .*allowed: restitution <= 0.09") as info:
+    with pytest.raises(InputError, match="restitution = 0.5 .*allowed: restitution <= 0.3") as info:
         build_mjcf(column_spec(0.4), Poses([[0, 0, 0.01]], [[1, 0, 0, 0]]), EngineSettings())
     assert "\n" not in str(info.value)
-    check_spec(column_spec(0.4, restitution=0.09))  # honoured
+    build_mjcf(column_spec(0.4, restitution=0.3), Poses([[0, 0, 0.01]], [[1, 0, 0, 0]]), EngineSettings())  # honoured
 
 
 @pytest.mark.parametrize("field,value", [("timeconst_steps", 1.5), ("steps_per_period", 2.5), ("impratio", 0.5),
@@ -149,14 +149,24 @@ def test_a_staple_takes_off_where_the_plate_falls_faster_than_g(gamma):
 
 
 def test_restitution_is_measured_over_impact_phases():
-    """e is measured (drops whose contacts start at different points within a step), not assumed."""
+    """Drops whose contacts start at evenly spread points within a step: their mean e is the
+    spec's (the damping ratio is chosen for it from the scheme's arithmetic, the drops are MuJoCo's),
+    at the default 2 steps and at 5."""
     r = truths.restitution()
     assert len(r.e_each) == 9 and 0.0 <= r.e_min <= r.e <= r.e_max < 1.0
-    # where the time constant spans several steps the scheme approaches the continuous oscillator
-    # and the mapping e -> damping ratio gives back the spec's restitution on average
+    assert r.e == pytest.approx(r.spec_restitution, abs=0.05), r
+    assert r.e == pytest.approx(r.e_scheme, abs=0.05), r
     soft = EngineSettings(timeconst_steps=5.0, min_dampratio=0.0)
     r = truths.restitution(spec=truths.truth_spec(restitution=0.5), settings=soft)
-    assert r.e == pytest.approx(0.5, rel=0.1)
+    assert r.e == pytest.approx(0.5, abs=0.05), r
+
+
+def test_the_scheme_is_not_the_continuous_oscillator():
+    """At 2 steps a damping ratio of 0.6 restitutes ~0.34, not the continuous oscillator's 0.095."""
+    dt = EngineSettings().dt(30.0)
+    e = mean_scheme_restitution(0.6, 2.0, 0.99, dt)
+    assert 0.25 < e < 0.45
+    assert math.exp(-math.pi * 0.6 / math.sqrt(1 - 0.36)) < 0.1
 
 
 def test_a_bouncy_contact_walks_down_the_slope():

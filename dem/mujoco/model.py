@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -37,8 +38,8 @@ PARAM_STATUS: dict[str, tuple[str, str]] = {
     "friction": ("model", "Coulomb coefficient of staple-staple contacts (elliptic cone)"),
     "wall_friction": ("model", "Coulomb coefficient of staple-plate contacts"),
     "tube_friction": ("model", "Coulomb coefficient of staple-tube contacts"),
-    "restitution": ("model", "solref damping ratio zeta = -ln e / sqrt(pi^2 + ln^2 e), refused when zeta < "
-                             "EngineSettings.min_dampratio; the measured e differs (docs/dem-engines.md)"),
+    "restitution": ("model", "the solref damping ratio whose discrete contact restitutes e on average "
+                             "(contact_dampratio); refused when it falls below EngineSettings.min_dampratio"),
     "tube_diameter": ("model", "inner diameter of the tube (walls of boxes)"),
     "plate_half_width": ("model", "half width of the plate"),
     "f": ("model", "plate frequency (PlateDrive) and the time step, dt = 1 / (f steps_per_period)"),
@@ -133,30 +134,66 @@ class EngineSettings:
         return 1.0 / (f * self.steps_per_period)
 
 
-def dampratio_restitution(zeta: float) -> float:
-    """The inverse of :func:`restitution_dampratio`: ``e = exp(-pi zeta / sqrt(1 - zeta^2))`` (0 at zeta >= 1)."""
-    return 0.0 if zeta >= 1.0 else math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta * zeta))
+#: Impact speed (m/s, a 5 mm drop) at which :func:`contact_dampratio` matches the restitution.
+REFERENCE_IMPACT_SPEED = 0.3
+#: Contact entry points (fractions of a step) over which the scheme's restitution is averaged.
+ENTRY_POINTS = 64
 
 
-def contact_dampratio(restitution: float, settings: EngineSettings) -> float:
-    """The solref damping ratio of a spec's ``restitution``, or a one-line InputError when it falls
-    below ``settings.min_dampratio`` (the spec's restitution is then refused, never clamped)."""
-    zeta = restitution_dampratio(restitution)
-    if zeta < settings.min_dampratio:
-        raise InputError(f"restitution = {restitution:g} cannot be honoured by the MuJoCo engine with static friction: "
-                         f"it maps to solref damping ratio {zeta:.3g}, below min_dampratio = {settings.min_dampratio:g} "
-                         f"(resting staples would micro-bounce and creep); allowed: restitution <= "
-                         f"{dampratio_restitution(settings.min_dampratio):.4g}")
-    return zeta
+def scheme_restitution(zeta: float, timeconst_steps: float, impedance: float, dt: float, v_in: float,
+                       entry: float) -> float:
+    """Restitution of MuJoCo's soft contact as its time stepping gives it, by arithmetic alone.
+
+    The normal constraint obeys ``a1 + d (b v + k r) = (1 - d) a0`` (MuJoCo's soft-constraint
+    law; positive solref: ``b = 2 / (d tc)``, ``k = d / (d^2 tc^2 zeta^2)``, d constant here),
+    the force may only push (``a1 >= a0``), and semi-implicit Euler advances ``v += dt a1``,
+    ``r += dt v``.  The contact starts with penetration ``entry v_in dt`` (entry in (0, 1)) and
+    speed ``v_in`` (m/s); it ends when r > 0 again.  a0 = -g.
+    """
+    tc, d = timeconst_steps * dt, impedance
+    damping, stiffness = 2.0 / tc, 1.0 / (tc * tc * zeta * zeta)  # d b and d k
+    r, v = -entry * v_in * dt, -v_in
+    for _ in range(int(20 * timeconst_steps * (1.0 + zeta)) + 100):  # far longer than any bounce
+        a = max(-(1 - d) * G - damping * v - stiffness * r, -G)
+        v += dt * a
+        r += dt * v
+        if r > 0:
+            return (v - dt * G) / v_in  # and the free step after it, as a drop measures it
+    return 0.0  # still in contact: no bounce
 
 
-def restitution_dampratio(e: float) -> float:
-    """solref's damping ratio for restitution ``e`` of a linear damped oscillator:
-    ``zeta = -ln e / sqrt(pi^2 + ln^2 e)`` (e = 1: 0)."""
-    if not 0.0 < e <= 1.0:
-        raise InputError(f"restitution must be in (0, 1], got {e!r}")
-    le = math.log(e)
-    return -le / math.sqrt(math.pi**2 + le * le)
+def mean_scheme_restitution(zeta: float, timeconst_steps: float, impedance: float, dt: float,
+                            v_in: float = REFERENCE_IMPACT_SPEED) -> float:
+    """:func:`scheme_restitution` averaged over evenly spread entry points within a step."""
+    entries = (np.arange(ENTRY_POINTS) + 0.5) / ENTRY_POINTS
+    return float(np.mean([scheme_restitution(zeta, timeconst_steps, impedance, dt, v_in, x) for x in entries]))
+
+
+@lru_cache(maxsize=256)
+def _dampratio(restitution: float, timeconst_steps: float, impedance: float, dt: float, floor: float) -> float:
+    from scipy.optimize import brentq
+
+    lo = max(floor, 0.05)
+    e_max = mean_scheme_restitution(lo, timeconst_steps, impedance, dt)
+    if restitution > e_max:
+        raise InputError(f"restitution = {restitution:g} cannot be honoured by the MuJoCo engine with static friction "
+                         f"at timeconst_steps = {timeconst_steps:g}: it needs a solref damping ratio below "
+                         f"min_dampratio = {floor:g} (resting staples would micro-bounce and creep); "
+                         f"allowed: restitution <= {e_max:.3g}")
+    return float(brentq(lambda z: mean_scheme_restitution(z, timeconst_steps, impedance, dt) - restitution,
+                        lo, 100.0, xtol=1e-6))
+
+
+def contact_dampratio(restitution: float, settings: EngineSettings, dt: float) -> float:
+    """The solref damping ratio whose contacts restitute ``restitution`` on average at the
+    reference impact speed (:func:`mean_scheme_restitution`: the discrete scheme's, not the
+    continuous oscillator's, which differs by far at a time constant of 2 steps), or a one-line
+    InputError when that ratio falls below ``settings.min_dampratio`` (the spec's restitution is
+    then refused, never clamped)."""
+    if not 0.0 < restitution <= 1.0:
+        raise InputError(f"restitution must be in (0, 1], got {restitution!r}")
+    return _dampratio(float(restitution), float(settings.timeconst_steps), float(settings.impedance), float(dt),
+                      float(settings.min_dampratio))
 
 
 # ------------------------------------------------------------------ poses and the model
@@ -240,7 +277,7 @@ def build_mjcf(spec: ColumnSpec, poses: Poses, settings: EngineSettings, tube_he
     mp = mass_properties(shape, spec.material.density)
     dt = settings.dt(spec.f)
     m = spec.material
-    zeta = contact_dampratio(m.restitution, settings)
+    zeta = contact_dampratio(m.restitution, settings, dt)
     tc = settings.timeconst_steps * dt
     d = settings.impedance
     solref = f"{tc:.12g} {zeta:.12g}"

@@ -22,12 +22,13 @@ import numpy as np
 
 from ..errors import DemError
 from ..liggghts.protocol import G, ColumnSpec, column_spec
-from .model import EngineSettings, PlateDrive, Poses, StapleModel, build_model, contact_dampratio, step
+from .model import (EngineSettings, PlateDrive, Poses, StapleModel, build_model, contact_dampratio,
+                    scheme_restitution, step)
 
 #: The staples' friction coefficient and restitution in the truths (restitution: the largest
-#: that the default EngineSettings honours is 0.095).
+#: that the default EngineSettings honour is 0.34, docs/dem-engines.md).
 MU = 0.4
-RESTITUTION = 0.09
+RESTITUTION = 0.25
 
 
 def truth_spec(mu: float = MU, restitution: float = RESTITUTION, lw: float = 0.4) -> ColumnSpec:
@@ -117,11 +118,13 @@ class TakeoffTruth:
 
 @dataclass(frozen=True)
 class RestitutionTruth:
-    """Flat drops from ``heights`` m: e = -v_after / v_before (vertical, centre of mass) of each.
+    """Flat drops onto the plate: e = -v_after / v_before (vertical, centre of mass) of each.
 
-    The drops' heights differ by fractions of a step's fall, so that the contact starts at
-    different points within a time step: where the contact lasts only a few steps, e depends on
-    that point, and the spread (``e_min``, ``e_max``) says how much.
+    The drops' heights step through one time step's fall (``heights``, m), so that the contact
+    starts at evenly spread points within a step: where the contact lasts only a few steps, e
+    depends on that point, and the spread (``e_min``, ``e_max``) says how much.  ``e_scheme``:
+    the same average predicted by :func:`scheme_restitution` (MuJoCo's soft-contact law under
+    its semi-implicit Euler step, no simulation).
     """
 
     spec_restitution: float
@@ -129,6 +132,7 @@ class RestitutionTruth:
     timeconst_steps: float
     heights: tuple
     e_each: tuple
+    e_scheme: float
 
     @property
     def e(self) -> float:
@@ -168,7 +172,7 @@ def creep(theta_deg: float = 15.0, noslip_iterations: int = 3, settle: float = 0
     step(sm, data, PlateDrive(), n)
     speed = (float(data.qpos[a]) - x0) / (n * sm.dt)
     return CreepTruth(theta_deg, spec.material.wall_friction, noslip_iterations,
-                      contact_dampratio(spec.material.restitution, settings), speed * 1e6, settle, window)
+                      contact_dampratio(spec.material.restitution, settings, settings.dt(spec.f)), speed * 1e6, settle, window)
 
 
 def slide(theta_deg: float = 30.0, start: float = 0.02, window: float = 0.1, spec: ColumnSpec | None = None,
@@ -269,14 +273,19 @@ def _drop(spec: ColumnSpec, settings: EngineSettings, height: float) -> float:
     return 0.0  # never left the plate
 
 
-def restitution(heights=tuple(np.linspace(0.004, 0.006, 9)), spec: ColumnSpec | None = None,
+def restitution(height: float = 0.005, phases: int = 9, spec: ColumnSpec | None = None,
                 settings: EngineSettings | None = None) -> RestitutionTruth:
-    """A staple dropped flat onto the plate from each of ``heights`` (m)."""
+    """A staple dropped flat onto the plate from ``phases`` heights spread over one step's fall
+    above ``height`` (m)."""
     spec = spec or truth_spec()
     settings = settings or EngineSettings()
-    heights = tuple(float(h) for h in np.atleast_1d(heights))
-    return RestitutionTruth(spec.material.restitution, contact_dampratio(spec.material.restitution, settings),
-                            settings.timeconst_steps, heights, tuple(_drop(spec, settings, h) for h in heights))
+    dt, v_in = settings.dt(spec.f), math.sqrt(2 * G * height)
+    entries = (np.arange(phases) + 0.5) / phases
+    heights = tuple(float(height + x * v_in * dt) for x in entries)
+    zeta = contact_dampratio(spec.material.restitution, settings, settings.dt(spec.f))
+    predicted = [scheme_restitution(zeta, settings.timeconst_steps, settings.impedance, dt, v_in, x) for x in entries]
+    return RestitutionTruth(spec.material.restitution, zeta, settings.timeconst_steps, heights,
+                            tuple(_drop(spec, settings, h) for h in heights), float(np.mean(predicted)))
 
 
 def pile_overlaps(n: int = 20, settle: float = 0.6, seed: int = 1, spec: ColumnSpec | None = None,
