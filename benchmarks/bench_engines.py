@@ -48,11 +48,11 @@ class Window:
         return self.cpu_s / (self.steps * dt)
 
 
-def pour(n: int, t_total: float, windows: int, noslip: int, seed: int = 1) -> tuple[list[Window], float]:
+def pour(n: int, t_total: float, windows: int, noslip: int, iterations: int, seed: int = 1) -> tuple[list[Window], float]:
     import mujoco
 
     spec = truth_spec()
-    settings = replace(EngineSettings(), noslip_iterations=noslip)
+    settings = replace(EngineSettings(), noslip_iterations=noslip, iterations=iterations)
     poses = loose_stack(spec.shape, n, spec.tube_diameter / 2, seed)
     sm = build_model(spec, poses, settings, tube_height=float(poses.positions[:, 2].max()) + spec.w)
     data = mujoco.MjData(sm.model)
@@ -74,18 +74,21 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="40 staples, 0.03 s: a few seconds")
     parser.add_argument("--n", type=int, default=None, help="number of staples (default 220; quick 40)")
     parser.add_argument("--time", type=float, default=None, help="simulated seconds (default 0.4; quick 0.03)")
+    parser.add_argument("--noslip", default="0,3", help="noslip_iterations to time, comma-separated (default 0,3)")
+    parser.add_argument("--iterations", type=int, default=EngineSettings().iterations,
+                        help=f"PGS iterations (default {EngineSettings().iterations})")
     parser.add_argument("--json", action="store_true", help="print the windows as JSON")
     args = parser.parse_args(argv)
     n = args.n or (40 if args.quick else 220)
     t_total = args.time or (0.03 if args.quick else 0.4)
     windows = 3 if args.quick else 8
     report = {}
-    for noslip in (0, 3):
-        rows, dt = pour(n, t_total, windows, noslip)
+    for noslip in (int(x) for x in args.noslip.split(",")):
+        rows, dt = pour(n, t_total, windows, noslip, args.iterations)
         report[f"noslip{noslip}"] = [{**asdict(w), "steps_per_s": w.steps_per_s, "steps_per_core_s": w.steps_per_core_s,
                                       "core_s_per_sim_s": w.core_s_per_sim_s(dt)} for w in rows]
         if not args.json:
-            print(f"N = {n}, noslip_iterations = {noslip}, dt = {dt:.3g} s")
+            print(f"N = {n}, noslip_iterations = {noslip}, PGS iterations = {args.iterations}, dt = {dt:.3g} s")
             print("  t_sim (s)  contacts  steps/s (wall)  steps/core-s  core-s per sim s")
             for w in rows:
                 print(f"  {w.t_end:9.3f}  {w.contacts_mean:8.0f}  {w.steps_per_s:14.0f}  {w.steps_per_core_s:12.0f}  "
