@@ -330,13 +330,14 @@ def all_truths() -> dict:
 
 
 def _plain(value):
+    """A record (or a settings dict) as JSON-ready values: its derived figures added, nan as None."""
     if hasattr(value, "__dataclass_fields__"):
         d = asdict(value)
         for name in ("passed", "relative_error", "error", "e", "e_min", "e_max"):
             if hasattr(type(value), name):
                 d[name] = getattr(value, name)
-        return d
-    return value
+        value = d
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in value.items()}
 
 
 def main(argv=None) -> int:
@@ -349,7 +350,7 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(figures, indent=2, default=float))
+        print(json.dumps(figures, indent=2, default=float, allow_nan=False))
     else:
         for k, v in figures.items():
             print(k, v)
