@@ -76,6 +76,13 @@ def test_inertia_against_monte_carlo(shape):
     assert np.abs(mc - exact).max() < 5e-3 * scale
 
 
+def test_arms_too_short_for_the_closed_form_are_refused():
+    with pytest.raises(InputError, match="piece 0 of the centre line .*l >= D/2") as info:
+        mass_properties(u_particle(0.02), 1.0)  # l = 0.28 D
+    assert "\n" not in str(info.value)
+    mass_properties(u_particle(0.5 / 14), 1.0)  # l = D/2 exactly: the wedges just fit
+
+
 def test_model_carries_the_exact_mass_and_inertia():
     spec = truths.truth_spec()
     sm = build_model(spec, Poses([[0, 0, 0.01]], [[1, 0, 0, 0]]))

@@ -118,7 +118,7 @@ def mass_properties(shape: Shape, density: float) -> MassProperties:
     reach = r * np.tan(turn / 2)
     for i in range(len(L)):
         if L[i] < reach[i] + reach[i + 1] - 1e-12 * L[i]:
-            raise InputError(f"shape {shape.name!r}: exact inertia needs segment {i} to be at least "
+            raise InputError(f"shape {shape.name!r}: exact inertia needs piece {i} of the centre line (from one end) to be at least "
                              f"{(reach[i] + reach[i + 1]) / shape.D:.3g} D long (its corners' inner wedges), "
                              f"got {L[i] / shape.D:.3g} D (for the u: l >= D/2)")
     acc = _Moments()
