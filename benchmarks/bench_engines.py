@@ -5,7 +5,7 @@ experiment's size) falls into the tube and piles up on the plate; the run is tim
 with the noslip pass off and on.  Reported per window: steps per wall second and per core-second,
 core-seconds per simulated second (process CPU time, one thread) and the mean number of contacts.
 
-    python benchmarks/bench_engines.py            # N = 220, 0.4 s simulated, noslip 0 and 3
+    python benchmarks/bench_engines.py            # N = 220, 0.5 s simulated, noslip 0 and 3
     python benchmarks/bench_engines.py --quick    # N = 40, a few seconds
 """
 from __future__ import annotations
@@ -73,14 +73,14 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="40 staples, 0.03 s: a few seconds")
     parser.add_argument("--n", type=int, default=None, help="number of staples (default 220; quick 40)")
-    parser.add_argument("--time", type=float, default=None, help="simulated seconds (default 0.4; quick 0.03)")
+    parser.add_argument("--time", type=float, default=None, help="simulated seconds (default 0.5; quick 0.03)")
     parser.add_argument("--noslip", default="0,3", help="noslip_iterations to time, comma-separated (default 0,3)")
     parser.add_argument("--iterations", type=int, default=EngineSettings().iterations,
                         help=f"PGS iterations (default {EngineSettings().iterations})")
     parser.add_argument("--json", action="store_true", help="print the windows as JSON")
     args = parser.parse_args(argv)
     n = args.n or (40 if args.quick else 220)
-    t_total = args.time or (0.03 if args.quick else 0.4)
+    t_total = args.time or (0.03 if args.quick else 0.5)
     windows = 3 if args.quick else 8
     report = {}
     for noslip in (int(x) for x in args.noslip.split(",")):
