@@ -19,6 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from dem.errors import DemError  # noqa: E402
 from dem.mujoco.model import EngineSettings, PlateDrive, build_model, step  # noqa: E402
 from dem.mujoco.pour import loose_stack  # noqa: E402
 from dem.mujoco.truths import truth_spec  # noqa: E402
@@ -79,12 +80,21 @@ def main(argv=None) -> int:
                         help=f"PGS iterations (default {EngineSettings().iterations})")
     parser.add_argument("--json", action="store_true", help="print the windows as JSON")
     args = parser.parse_args(argv)
-    n = args.n or (40 if args.quick else 220)
-    t_total = args.time or (0.03 if args.quick else 0.5)
+    n = args.n if args.n is not None else (40 if args.quick else 220)
+    t_total = args.time if args.time is not None else (0.03 if args.quick else 0.5)
     windows = 3 if args.quick else 8
+    try:
+        noslips = [int(x) for x in args.noslip.split(",")]
+    except ValueError:
+        parser.exit(2, f"error: --noslip takes integers separated by commas, got {args.noslip!r}\n")
+    if not t_total > 0:
+        parser.exit(2, f"error: --time must be > 0 s, got {t_total:g}\n")
     report = {}
-    for noslip in (int(x) for x in args.noslip.split(",")):
-        rows, dt = pour(n, t_total, windows, noslip, args.iterations)
+    for noslip in noslips:
+        try:
+            rows, dt = pour(n, t_total, windows, noslip, args.iterations)
+        except DemError as exc:
+            parser.exit(2, f"error: {exc}\n")
         report[f"noslip{noslip}"] = [{**asdict(w), "steps_per_s": w.steps_per_s, "steps_per_core_s": w.steps_per_core_s,
                                       "core_s_per_sim_s": w.core_s_per_sim_s(dt)} for w in rows]
         if not args.json:
