@@ -6,7 +6,7 @@ The layers, lowest first (README, "Architecture"):
 0. errors, checks, io, compute, theory, mc (the Numba kernels)
 1. geometry and the Monte Carlo computes (excluded_volume, entanglement, packing, study)
 2. postprocess (readers, fits, figures, reports): uses layers 0-1 only
-3. store (the job model), liggghts (decks, runner, stages), sweep, variants
+3. store (the job model), liggghts (decks, runner, stages), mujoco (the second engine), sweep, variants
 4. campaign (specs, tasks, drivers, reports)
 5. the command line (cli_args, cli, column_cli, campaign_cli)
 """
@@ -20,7 +20,7 @@ LAYERS = [
     ("dem.errors", "dem.checks", "dem.io", "dem.compute", "dem.theory", "dem.mc"),
     ("dem.geometry", "dem.excluded_volume", "dem.entanglement", "dem.packing", "dem.study"),
     ("postprocess",),
-    ("dem.store", "dem.liggghts", "dem.sweep", "dem.variants"),
+    ("dem.store", "dem.liggghts", "dem.mujoco", "dem.sweep", "dem.variants"),
     ("dem.campaign",),
     ("dem.cli_args", "dem.cli", "dem.column_cli", "dem.campaign_cli"),
 ]
