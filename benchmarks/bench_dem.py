@@ -52,7 +52,7 @@ def bench_prep_checkpoints(root: Path) -> None:
     import dataclasses
 
     from dem.liggghts import column
-    from dem.liggghts.protocol import column_spec
+    from dem.liggghts.specs import column_spec
     from dem.liggghts.runner import resolve_binary
 
     spec = column_spec(0.4, seed=5, preset="quick", t_prep=1.0)  # 40 periods of shaking, with the ramp
@@ -95,7 +95,7 @@ def bench_collapse_items(root: Path, items: set) -> None:
     from dem import io
     from dem.liggghts import column
     from dem.liggghts.deck import render
-    from dem.liggghts.protocol import column_spec
+    from dem.liggghts.specs import column_spec
     from dem.liggghts.runner import execute
     from postprocess.vtk import read_frame
 

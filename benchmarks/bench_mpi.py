@@ -28,7 +28,7 @@ def loop_seconds(log: Path) -> float:
 
 def main(argv=None) -> None:
     from dem.liggghts import column
-    from dem.liggghts.protocol import column_spec
+    from dem.liggghts.specs import column_spec
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", default="/tmp/bench-mpi")

@@ -8,13 +8,14 @@ from concurrent.futures import ThreadPoolExecutor
 from .cli_args import COUNT, add_family
 from .errors import InputError
 from .liggghts.checkpoint import CHECKPOINT_SECONDS
+from .liggghts.specs import COLLAPSE_SET_KEYS
 
 RESULT_KEYS = ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
                "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir")
 
 
 def add_parser(sub) -> None:
-    from .liggghts.protocol import TUBE_REMOVALS
+    from .liggghts.specs import TUBE_REMOVALS
 
     col = sub.add_parser("column", help="DEM columns with LIGGGHTS: prepare, then collapse at several Gamma")
     cs = col.add_subparsers(dest="column_command", required=True, parser_class=sub._parser_class)
@@ -48,8 +49,7 @@ def add_parser(sub) -> None:
             p.add_argument("--contact-every", type=int, default=50, help="steps between contact records (default 50)")
             p.add_argument("--collapse-set", action="append", metavar="KEY=VALUE",
                            help="a setting of the collapses only, not of the preparation (the same prepared "
-                                "column): f, friction, wall_friction, tube_friction, restitution, "
-                                "rolling_friction, tangential; e.g. tangential=no_history, f=15")
+                                f"column): {', '.join(COLLAPSE_SET_KEYS)}; e.g. tangential=no_history, f=15")
             p.add_argument("--jobs", type=COUNT, default=2, help="collapses run side by side (default 2)")
         p.add_argument("--checkpoint-every", type=float, default=CHECKPOINT_SECONDS, metavar="SECONDS",
                        help="simulated seconds between checkpoints (of a collapse's vibration, of a preparation's "
@@ -68,7 +68,8 @@ def run_fit(args) -> int:
     from pathlib import Path
 
     from . import io
-    from .liggghts.column import read_collapse
+    from .liggghts.collapse import read_collapse
+    from .liggghts.runner import LiggghtsOutputError
 
     for d in args.run_dirs:
         d = Path(d)
@@ -76,8 +77,8 @@ def run_fit(args) -> int:
             raise InputError(f"{d}: not a collapse run directory (no timing.json)")
         try:
             old = io.read_json(d / "result.json") if (d / "result.json").exists() else {}
-            res = read_collapse(d)
-        except (OSError, ValueError, KeyError, TypeError) as exc:  # a damaged or unfinished run directory
+            res = read_collapse(d).to_json()
+        except (OSError, ValueError, KeyError, TypeError, LiggghtsOutputError) as exc:  # a damaged or unfinished run
             raise InputError(f"{d}: cannot be refitted ({type(exc).__name__}: {exc})") from None
         res.update({k: old[k] for k in ("wall_seconds", "wall_seconds_total", "software") if k in old})
         io.write_json(d / "result.json", res)
@@ -117,12 +118,14 @@ def waiting_note(running: dict) -> None:
 def run(args) -> int:
     if args.column_command == "fit":
         return run_fit(args)
-    from .liggghts.protocol import column_spec, parameter_table, parse_overrides
+    from .liggghts.params import parameter_table, parse_overrides
+    from .liggghts.specs import column_spec
 
     if args.column_command == "params":
         print(parameter_table(), end="")
         return 0
-    from .liggghts.column import collapse, prepare
+    from .liggghts.collapse import collapse
+    from .liggghts.preparation import prepare
     from .liggghts.deck import templates_digest
 
     # every input is checked before anything is written
@@ -130,38 +133,40 @@ def run(args) -> int:
     spec = column_spec(lw, args.seed, args.preset, shape=shape, **parse_overrides(args.set))
     templates_digest(args.templates)
     progress = not args.no_progress
-    from .liggghts.column import check_checkpoint_every
+    from .liggghts.resume import check_checkpoint_every
 
     check_checkpoint_every(args.checkpoint_every)
     if args.column_command == "prepare":
         res = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
                       on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
-        print(json.dumps({k: res[k] for k in ("lw", "seed", "bodies", "lost_bodies", "phi_f", "column_height",
+        rec = res.to_json()
+        print(json.dumps({k: rec[k] for k in ("lw", "seed", "bodies", "lost_bodies", "phi_f", "column_height",
                                                "N_mean_dem", "wall_seconds", "run_dir")}))
         return 0
     try:
         gammas = [float(g) for g in args.gamma.split(",") if g.strip()]
     except ValueError:
         raise InputError(f"gamma must be a comma list of numbers, got {args.gamma!r}") from None
-    from .liggghts.protocol import check_gamma
+    from .liggghts.specs import check_gamma
 
     if not gammas:
         raise InputError(f"gamma must be a comma list of numbers, got {args.gamma!r}")
     gammas = list(dict.fromkeys(gammas))  # a Gamma given twice is one run
     for g in gammas:
         check_gamma(g)
-    from .liggghts.column import _contact_windows
-    from .liggghts.protocol import PARAM, collapse_overrides, with_collapse_overrides
+    from .liggghts.collapse import check_contact_windows
+    from .liggghts.params import PARAM
+    from .liggghts.specs import check_collapse_set, with_collapse_set
 
     t_record = spec.t_collapse if args.t_collapse is None else PARAM["t_collapse"].parse(args.t_collapse)
     contacts = parse_contact_windows(args.contact_windows, args.contact_every)
-    collapse_set = collapse_overrides(args.collapse_set)
-    _contact_windows(with_collapse_overrides(spec, collapse_set), contacts, t_record)  # checked before the preparation
+    collapse_set = check_collapse_set(args.collapse_set)  # --collapse-set KEY=VALUE
+    check_contact_windows(with_collapse_set(spec, collapse_set), contacts, t_record)  # checked before the preparation
     prep = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
                    on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
         # one bar per collapse running side by side, each on its own line
-        futures = [pool.submit(collapse, prep["run_dir"], spec, g, args.t_collapse, 10, args.tube_removal,
+        futures = [pool.submit(collapse, prep.run_dir, spec, g, args.t_collapse, 10, args.tube_removal,
                                args.liggghts, args.templates, args.timeout, contacts,
                                progress=progress and {"position": k % args.jobs}, collapse_set=collapse_set,
                                on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
@@ -175,22 +180,23 @@ def run(args) -> int:
                 stop_all(exc)
             raise
     for res in results:
-        print(json.dumps({k: res.get(k) for k in RESULT_KEYS}))
+        rec = res.to_json()
+        print(json.dumps({k: rec.get(k) for k in RESULT_KEYS}))
     from pathlib import Path
 
     from postprocess.figures import collapse_figure, render_columns
 
-    prep_dir = Path(prep["run_dir"])
+    prep_dir = Path(prep.run_dir)
     png = collapse_figure(sorted(p.parent for p in prep_dir.glob("collapse-*/result.json")),
                           prep_dir / "collapse.png", title=f"l/w = {spec.lw:g}, {spec.preset} preset")
     print(f"h(t) with fits: {png}")
     # the prepared column and each pile, from one fixed side camera
     renders = [(prep_dir / "column.vtu", prep_dir / "column_before.png", f"l/w = {spec.lw:g}, prepared")]
     for res in results:
-        d = Path(res["run_dir"])
+        d = Path(res.run_dir)
         last = max(d.glob("frames/f_*.vtu"), key=lambda f: int(f.stem.split("_")[-1]), default=None)
         if last is not None:
-            renders.append((last, d / "column_after.png", f"l/w = {spec.lw:g}, Gamma = {res['gamma']:g}, end"))
+            renders.append((last, d / "column_after.png", f"l/w = {spec.lw:g}, Gamma = {res.gamma:g}, end"))
     render_columns(renders, w=spec.w, plate_half_width=spec.plate_half_width)
     print(f"renders: {prep_dir}/column_before.png, collapse-*/column_after.png")
     return 0

@@ -16,7 +16,8 @@ from campaign_specs import TINY
 from dem import campaign, io
 from dem.campaign import (LOCK, STALE_AFTER, CampaignSpec, _run_locked, _spec_json, _state, campaign_status,
                           RunDir, collapse_task, format_status, prepare_task)
-from dem.liggghts import column
+from dem.liggghts.collapse import Collapse
+from dem.liggghts.preparation import Preparation, prepare
 
 def tiny(tmp_path, name="tasks"):
     path = tmp_path / f"{name}.toml"
@@ -37,8 +38,8 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     def broken(*a, **k):
         raise ValueError("a fit went wrong")
 
-    original = column.Preparation.compute
-    monkeypatch.setattr(column.Preparation, "compute", broken)
+    original = Preparation.compute
+    monkeypatch.setattr(Preparation, "compute", broken)
     rec = prepare_task(_spec_json(cs), str(root))
     assert rec["status"] == "failed" and rec["error"] == "ValueError: a fit went wrong"
     run = Path(rec["run_dir"])
@@ -50,14 +51,14 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     later = collapse_task(rec, 2.0, None)
     assert later["status"] == "failed" and "preparation failed: ValueError" in later["error"]
     # the campaign goes on: a full disk in a collapse is a record too
-    monkeypatch.setattr(column.Preparation, "compute", original)
+    monkeypatch.setattr(Preparation, "compute", original)
     rec = prepare_task(_spec_json(cs), str(root))
     assert rec["status"] == "done" and not (run / "failed.json").exists()
 
     def full(*a, **k):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(column.Collapse, "compute", full)
+    monkeypatch.setattr(Collapse, "compute", full)
     out = collapse_task(rec, 2.0, None)
     assert out["status"] == "failed" and out["error"] == "OSError: [Errno 28] No space left on device"
     assert json.loads(Path(out["run_dir"], "failed.json").read_text())["type"] == "OSError"
@@ -65,7 +66,7 @@ def test_a_non_dem_error_in_a_task_is_a_record_with_its_traceback(tmp_path, fake
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(column.Collapse, "compute", interrupted)
+    monkeypatch.setattr(Collapse, "compute", interrupted)
     with pytest.raises(KeyboardInterrupt):  # Ctrl-C is not a failure: it stops the task
         collapse_task(rec, 3.0, None)
     d = next(Path(rec["run_dir"]).glob("collapse-g3.000-*"))
@@ -87,7 +88,7 @@ def test_a_locked_run_is_left_to_its_owner_and_its_result_used(tmp_path, fake, m
     run = init_run(root, prepare_prefix(cs), prepare_params(cs))
     monkeypatch.setenv("FAKE_LIGGGHTS_SLEEP", "1.5")
     # "another driver" (a `dem column prepare`, which takes the run's lock itself) runs the preparation
-    other = threading.Thread(target=column.prepare, args=(cs, root))
+    other = threading.Thread(target=prepare, args=(cs, root))
     other.start()
     deadline = time.time() + 30
     while not (run / "running.json").exists() and time.time() < deadline:

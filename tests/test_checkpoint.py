@@ -6,8 +6,8 @@ import pytest
 from dem.errors import InputError
 from dem.liggghts.checkpoint import (deck_digest, drop_resumed_series, fold_resumed_series, keep_attempt_logs,
                                      latest_checkpoint, read_series, remove_checkpoints, trim_frames)
-from dem.liggghts.column import Collapse, check_checkpoint_every
-from dem.liggghts.protocol import column_spec
+from dem.liggghts.resume import check_checkpoint_every, checkpoint_plan
+from dem.liggghts.specs import column_spec
 
 HEAD = "# Time-averaged data for fix hphase\n# TimeStep c_hz v_nbody\n"
 
@@ -81,10 +81,14 @@ def test_frames_after_the_checkpoint_are_removed(tmp_path):
 @pytest.mark.parametrize("n_chunks", [1, 2, 6, 7, 12, 13, 100])
 def test_the_chunk_loop_checkpoints_every_second_and_never_at_its_end(n_chunks):
     spec = column_spec(0.4, chunk_periods=5)  # 30 Hz: a checkpoint every 6 chunks of 5 periods
-    plan = Collapse("unused", spec, 2.0, checkpoint_every=1.0)._checkpoints(n_chunks, 1000)
-    assert plan["chunks"] == 6 and plan["rounds"] * plan["chunks"] + plan["last"] == n_chunks
-    assert 1 <= plan["last"] <= 6 and plan["start"] == 1000
-    assert Collapse("unused", spec, 2.0, checkpoint_every=0)._checkpoints(n_chunks, 0)["rounds"] == 0
+    chunk = 5 * spec.steps_per_period
+    plan = checkpoint_plan(spec, n_chunks * chunk, 1.0, 1000)
+    assert plan.chunk_steps == chunk and plan.tail_steps == 0
+    assert plan.chunks_per_round == 6 and plan.rounds * plan.chunks_per_round + plan.last_chunks == n_chunks
+    assert 1 <= plan.last_chunks <= 6 and plan.start == plan.older == 1000
+    assert checkpoint_plan(spec, n_chunks * chunk, 0, 0).rounds == 0
+    plain = plan.without_checkpoints()
+    assert (plain.rounds, plain.chunks_per_round, plain.last_chunks) == (0, 0, n_chunks)
 
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), 2e6, "1", True])
@@ -213,18 +217,19 @@ def test_a_resume_keeps_the_checkpoint_and_the_one_before_it(tmp_path):
 
 @pytest.mark.parametrize("t_prep", [0.1, 1.0, 20.0, 20.5])
 def test_a_preparation_shakes_in_chunks_whatever_its_checkpoints(t_prep):
-    from dem.liggghts.column import Preparation, _steps
+    from dem.liggghts.stage import period_steps
 
     spec = column_spec(0.4, t_prep=t_prep, chunk_periods=5)
-    steps = _steps(spec, t_prep + spec.ramp_periods / spec.f)
-    on = Preparation(spec, "unused", checkpoint_every=1.0)._checkpoints(steps, "${now}", "${now}")
-    off = Preparation(spec, "unused", checkpoint_every=0)._checkpoints(steps, "${now}", "${now}")
+    steps = period_steps(spec, t_prep + spec.ramp_periods / spec.f)
+    on = checkpoint_plan(spec, steps, 1.0, "${now}")
+    off = checkpoint_plan(spec, steps, 0, "${now}")
     chunk = 5 * spec.steps_per_period
     for plan in (on, off):
-        assert plan["chunk"] == chunk and plan["tail"] < chunk
-        assert (plan["rounds"] * plan["per"] + plan["last"]) * chunk + plan["tail"] == steps
-    assert off["rounds"] == 0 and on["per"] == 6  # 1 s at 30 Hz: 6 chunks of 5 periods
-    assert on["rounds"] == max(0, (steps // chunk - 1) // 6) and (on["last"] >= 1 or steps < chunk)
+        assert plan.chunk_steps == chunk and plan.tail_steps < chunk and plan.older == "${now}"
+        assert (plan.rounds * plan.chunks_per_round + plan.last_chunks) * chunk + plan.tail_steps == steps
+        assert plan.chunks * chunk + plan.tail_steps == steps
+    assert off.rounds == 0 and on.chunks_per_round == 6  # 1 s at 30 Hz: 6 chunks of 5 periods
+    assert on.rounds == max(0, (steps // chunk - 1) // 6) and (on.last_chunks >= 1 or steps < chunk)
 
 
 def test_status_says_where_an_interrupted_preparation_resumes(tmp_path):

@@ -8,10 +8,12 @@ import pandas as pd
 import pytest
 
 from dem.cli import main
-from dem.liggghts.column import read_collapse
-from dem.liggghts.protocol import column_spec
+from dem.liggghts.collapse import read_collapse
+from dem.liggghts.specs import column_spec
 from dem.liggghts.runner import LiggghtsOutputError
 from postprocess.vtk import read_frame
+
+from stage_records import finished_preparation
 
 TAU, BETA, FLOOR, H0 = 0.5, 0.8, 0.3, 0.004  # s, -, h/h0, m
 F, SPP, T0, PERIODS, N0 = 30.0, 100, 1200, 60, 10
@@ -26,7 +28,7 @@ def synthetic_run(root: Path, periods=PERIODS, bodies_end=N0, stop=True, mean_ro
     prep = root / "prep-lw0.400-s1-x"
     run = prep / "collapse-g2.000-y"
     (run / "frames").mkdir(parents=True)
-    (prep / "result.json").write_text(json.dumps({"bodies": N0, "phi_f": 0.15, "N_mean_dem": 3.5, "steps": T0}))
+    finished_preparation(prep, column_spec(0.4), bodies=N0, steps=T0, column_height=H0, N_mean_dem=3.5, phi_f=0.15)
     dt = 1 / (F * SPP)
     (run / "timing.json").write_text(json.dumps({"lw": 0.4, "gamma": 2.0, "f": F, "dt": dt, "steps_per_period": SPP,
                                                  "t0_step": T0, "ramp": 10 / F, "collapse_steps": PERIODS * SPP}))
@@ -52,15 +54,15 @@ def synthetic_run(root: Path, periods=PERIODS, bodies_end=N0, stop=True, mean_ro
 def test_read_collapse_recovers_a_known_curve(tmp_path):
     run = synthetic_run(tmp_path)
     res = read_collapse(run)
-    assert res["model"] == "floor"
-    assert res["tau"] == pytest.approx(TAU, rel=1e-3) and res["beta"] == pytest.approx(BETA, rel=1e-3)
-    assert res["floor"] == pytest.approx(FLOOR, abs=1e-3)
+    assert res.model == "floor"
+    assert res.tau == pytest.approx(TAU, rel=1e-3) and res.beta == pytest.approx(BETA, rel=1e-3)
+    assert res.floor == pytest.approx(FLOOR, abs=1e-3)
     # t50 of h/h0 = c + (1 - c) exp(-(t/tau)^beta), by hand: tau (-ln((0.5 - c)/(1 - c)))^(1/beta) = 0.6628 s
-    assert res["t50"] == pytest.approx(0.5 * (-math.log(0.2 / 0.7)) ** 1.25, rel=1e-3)
-    assert res["t50"] == pytest.approx(0.6628, abs=1e-3)
-    assert res["h0"] == pytest.approx(H0) and res["sim_seconds"] == pytest.approx(PERIODS / F)
-    assert res["bodies"] == N0 and res["lost_bodies"] == 0 and res["stopped_early"] is False
-    assert res["phi_f"] == 0.15 and res["N_mean_dem"] == 3.5 and res["gamma"] == 2.0
+    assert res.t50 == pytest.approx(0.5 * (-math.log(0.2 / 0.7)) ** 1.25, rel=1e-3)
+    assert res.t50 == pytest.approx(0.6628, abs=1e-3)
+    assert res.h0 == pytest.approx(H0) and res.sim_seconds == pytest.approx(PERIODS / F)
+    assert res.bodies == N0 and res.lost_bodies == 0 and res.stopped_early is False
+    assert res.phi_f == 0.15 and res.N_mean_dem == 3.5 and res.gamma == 2.0
     h = pd.read_csv(run / "h.csv")
     assert len(h) == PERIODS and h.t.iloc[0] == pytest.approx(1 / F) and h.t.iloc[-1] == pytest.approx(PERIODS / F)
     assert np.allclose(h.h_over_h0, curve(h.t), atol=1e-9)
@@ -70,7 +72,7 @@ def test_read_collapse_recovers_a_known_curve(tmp_path):
 def test_lost_bodies_count_as_fallen_and_a_blow_up_is_an_error(tmp_path):
     run = synthetic_run(tmp_path / "a", bodies_end=8)
     res = read_collapse(run)
-    assert res["lost_bodies"] == 2
+    assert res.lost_bodies == 2
     assert pd.read_csv(run / "h.csv").bodies.iloc[-1] == 8
     with pytest.raises(LiggghtsOutputError, match="blow-up or runaway pile: 6 of 10 bodies lost"):
         read_collapse(synthetic_run(tmp_path / "b", bodies_end=4))

@@ -6,9 +6,10 @@ import pytest
 from dem.liggghts.clump import sphere_chain
 from dem.liggghts.deck import DeckError, render
 from dem.liggghts.poses import fit_poses
-from dem.liggghts.protocol import column_spec
+from dem.liggghts.specs import column_spec
 
 from geometry_refs import point_segment_distance
+from stage_records import finished_preparation
 
 GOLDEN = Path(__file__).parent / "data" / "golden"
 
@@ -35,15 +36,16 @@ def golden_context(kind):
             "prep_dump_every": 0,
             "settle_steps": 23410, "shake_steps": 208080, "rest_steps": 20808,
             "restart_out": "column.restart", "dump_out": "column.vtu",
-            "checkpoint": {"chunk": 26010, "per": 6, "rounds": 1, "last": 2, "tail": 0, "start": "${now}",
-                           "older": "${now}"},
+            "checkpoint": {"chunk_steps": 26010, "chunks_per_round": 6, "rounds": 1, "last_chunks": 2,
+                           "tail_steps": 0, "start": "${now}", "older": "${now}"},
             "resume": None,
         })
         ctx["vib"]["t0_step"] = "${now}"
     else:
         ctx.update({"restart": "../column.restart", "tube_removal": "instant", "lift_speed": 0.05, "lift_steps": 0,
-                    "dump_every": 52020, "collapse_steps": 286110, "chunk_steps": 26010,
-                    "checkpoint": {"chunks": 6, "rounds": 1, "last": 5, "start": 104040, "older": 104040},
+                    "dump_every": 52020, "collapse_steps": 286110,
+                    "checkpoint": {"chunk_steps": 26010, "chunks_per_round": 6, "rounds": 1, "last_chunks": 5,
+                                   "tail_steps": 0, "start": 104040, "older": 104040},
                     "resume": None,
                     "stop_fraction": 0.25, "bodies": 140, "contact_windows": [], "contact_every": 0,
                     "wait_steps": 0, "mesh_suffix": "", "grow_box": None, "plate_id": "plate"})
@@ -66,8 +68,8 @@ def test_decks_match_the_golden_files(kind):
     assert text == (GOLDEN / f"{kind}.in").read_text()
 
 
-#: Real column specs, rendered by the stages themselves (dem.liggghts.column.Preparation and
-#: Collapse): the golden files spec_*.in were rendered by the code before the stages existed.
+#: Real column specs, rendered by the stages themselves (dem.liggghts.preparation.Preparation and
+#: dem.liggghts.collapse.Collapse): the golden files spec_*.in were rendered by the code before the stages existed.
 REAL_SPECS = {
     "quick": lambda: column_spec(0.4),
     "paper": lambda: column_spec(0.4, seed=2, preset="paper"),
@@ -86,21 +88,20 @@ def stage_input(stage):
     from dem import __version__
 
     run = stage.run_dir()
-    stage.write_input(run)
+    written = stage.write_input(run)
+    assert written.deck == stage.deck  # a fresh run
     text = (run.path / stage.deck).read_text()
     return run, text.replace(f"Rendered by dem {__version__} for run", "Rendered by dem VERSION for run")
 
 
 def finished_fake_prep(spec, root):
-    """A preparation's run directory as a finished one leaves it (its deck, a record, an empty
+    """A preparation's run directory as a finished one leaves it (its deck, its record, an empty
     restart), made without LIGGGHTS."""
-    from dem import io
-    from dem.liggghts.column import Preparation
+    from dem.liggghts.preparation import Preparation
 
     prep, _ = stage_input(Preparation(spec, root))
-    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
-                                              "column_height": 0.0175, "run_dir": str(prep.path)})
-    (prep.path / "column.restart").write_text("")
+    # a preparation ends on a whole vibration period (its shaking, ramp and rest are whole periods)
+    finished_preparation(prep.path, spec, bodies=140, steps=40 * spec.steps_per_period, column_height=0.0175)
     return prep
 
 
@@ -108,8 +109,8 @@ def finished_fake_prep(spec, root):
 def test_decks_rendered_from_real_specs_match_the_golden_files(tmp_path, monkeypatch, name):
     import json
 
-    from dem import io
-    from dem.liggghts.column import Collapse, Preparation
+    from dem.liggghts.collapse import Collapse
+    from dem.liggghts.preparation import Preparation
 
     monkeypatch.delenv("DEM_TEMPLATES", raising=False)
     spec = REAL_SPECS[name]()
@@ -119,9 +120,7 @@ def test_decks_rendered_from_real_specs_match_the_golden_files(tmp_path, monkeyp
     assert prep.name == {"quick": "prep-lw0.400-s1-2d974b67e4935e6e", "paper": "prep-lw0.400-s2-3eb05d9766574783",
                          "topup": "prep-lw0.150-s3-42ea69e6b8cec79b"}[name]
     # a preparation ends on a whole vibration period (its shaking, ramp and rest are whole periods)
-    io.write_json(prep.path / "result.json", {"bodies": 140, "steps": 40 * spec.steps_per_period, "spheres_per_body": 27,
-                                              "column_height": 0.0175, "run_dir": str(prep.path)})
-    (prep.path / "column.restart").write_text("")  # a finished preparation has its restart
+    finished_preparation(prep.path, spec, bodies=140, steps=40 * spec.steps_per_period, column_height=0.0175)
     timing = json.loads((GOLDEN / "spec_timing.json").read_text())
     for case, kw in COLLAPSES.items():
         key = f"collapse_{name}_{case}"
@@ -251,11 +250,11 @@ def test_bad_sections_are_one_line_errors(over, match):
 
 def test_rolling_resistance_enters_the_contact_model(tmp_path):
     """EPSD2 rolling resistance: in the pair style, every wall and its coefficient table; absent at 0."""
-    from dem.liggghts.column import _context
     from dem.liggghts.deck import render
+    from dem.liggghts.stage import deck_context
 
     for r, present in ((0.0, False), (0.1, True)):
-        ctx = {**golden_context("collapse"), **{k: v for k, v in _context(column_spec(0.4, material={"rolling_friction": r}),
+        ctx = {**golden_context("collapse"), **{k: v for k, v in deck_context(column_spec(0.4, material={"rolling_friction": r}),
                                                                           "t").items() if k in ("mat", "contact_model")}}
         deck = render("collapse.lmp.j2", ctx)
         assert ("rolling_friction epsd2" in deck) == present
@@ -271,7 +270,8 @@ def test_hooke_springs_reach_the_hertz_peak_overlap_and_the_restitution():
     from scipy.integrate import solve_ivp
     from scipy.optimize import brentq
 
-    from dem.liggghts.column import clump_volume, hooke_stiffness
+    from dem.liggghts.clump import clump_volume
+    from dem.liggghts.contact import hooke_stiffness
 
     spec = column_spec(0.4, material={"normal": "hooke/stiffness", "hooke_velocity": 0.15, "restitution": 0.4})
     m = spec.material
@@ -301,13 +301,13 @@ def test_hooke_springs_reach_the_hertz_peak_overlap_and_the_restitution():
 
 def test_hooke_settings_need_the_hooke_model_and_enter_the_deck():
     from dem.errors import InputError
-    from dem.liggghts.column import _context
+    from dem.liggghts.stage import deck_context
 
     with pytest.raises(InputError, match="hooke_velocity applies only with normal=hooke/stiffness"):
         column_spec(0.4, material={"hooke_velocity": 0.2})
     assert "normal" not in column_spec(0.4).normalised()["material"]  # Hertz runs keep their names
     spec = column_spec(0.4, material={"normal": "hooke/stiffness"})
-    ctx = {**golden_context("collapse"), **{k: v for k, v in _context(spec, "t").items()
+    ctx = {**golden_context("collapse"), **{k: v for k, v in deck_context(spec, "t").items()
                                             if k in ("mat", "contact_model", "springs")}}
     deck = render("collapse.lmp.j2", ctx)
     assert "pair_style      gran model hooke/stiffness tangential history" in deck
@@ -342,7 +342,7 @@ def test_a_resume_deck_has_the_meshes_and_walls_the_run_had_at_its_checkpoints(t
     """The contact histories of the walls are in the checkpoint under the IDs of the mesh and wall
     fixes that stood when it was written; the resume deck must define those, the lifted tube aside
     (it is in no wall), and vibrate the same plate; its h0 is the one given, and it writes its own series."""
-    from dem.liggghts.column import Collapse
+    from dem.liggghts.collapse import Collapse
 
     monkeypatch.delenv("DEM_TEMPLATES", raising=False)
     spec = column_spec(0.4)
@@ -351,7 +351,7 @@ def test_a_resume_deck_has_the_meshes_and_walls_the_run_had_at_its_checkpoints(t
     own = {"plate_half_width": 0.2} if "wide" in rest else {"tangential": "no_history"} if "fresh" in rest else {}
     stage = Collapse(prep.path, spec, 2.0, tube_removal=removal, collapse_set=own)
     run = stage.run_dir()
-    ctx, _ = stage._deck_context(run)
+    ctx, _ = stage.context(run)
     fresh = render("collapse.lmp.j2", ctx)
     resume = render("collapse.lmp.j2", {**ctx, "restart": "checkpoint.999.restart",
                                         "resume": {"step": 999, "h0": "0.0081234567"}})
@@ -374,7 +374,7 @@ def test_a_collapse_refuses_a_column_spec_other_than_its_preparations(tmp_path, 
     settings; a spec that differs from the preparation's in anything else would simulate another
     collapse under that name.  The record length and the collapse's own settings may differ."""
     from dem.errors import InputError
-    from dem.liggghts.column import Collapse
+    from dem.liggghts.collapse import Collapse
 
     monkeypatch.delenv("DEM_TEMPLATES", raising=False)
     spec = column_spec(0.4)

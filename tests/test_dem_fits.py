@@ -115,7 +115,7 @@ def test_collapse_fit_fits_the_phase_sampled_series_unless_told_otherwise(rng):
     import pandas as pd
 
     from dem.errors import InputError
-    from dem.liggghts.column import collapse_fit
+    from postprocess.collapse import collapse_fit
 
     t = np.linspace(0, 20, 600)
     noise = rng.normal(scale=0.005, size=(2, t.size))

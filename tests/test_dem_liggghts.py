@@ -10,8 +10,9 @@ import pandas as pd
 import pytest
 
 from dem.errors import InputError
-from dem.liggghts.column import collapse, prepare
-from dem.liggghts.protocol import column_spec
+from dem.liggghts.collapse import collapse
+from dem.liggghts.preparation import prepare
+from dem.liggghts.specs import column_spec
 from dem.liggghts.runner import LiggghtsRunError
 from postprocess.vtk import DumpError, read_ave_time, read_frame
 
@@ -40,34 +41,34 @@ def prepared(tmp_path_factory):
 @pytest.fixture(scope="module")
 def collapsed(prepared):
     spec, root, prep = prepared
-    return collapse(prep["run_dir"], spec, 2.5, dump_periods=2)
+    return collapse(prep.run_dir, spec, 2.5, dump_periods=2)
 
 
 def test_prepare_deck_runs_and_fills_the_tube(prepared):
     spec, root, prep = prepared
-    assert prep["bodies"] == prep["bodies_inserted"] > 10
-    assert prep["lost_bodies"] == 0
+    assert prep.bodies == prep.bodies_inserted > 10
+    assert prep.lost_bodies == 0
     # filled to the target height, not to a body count
-    assert 0.8 * prep["column_height_target"] < prep["column_height"] < 1.6 * prep["column_height_target"]
-    assert 0.03 < prep["phi_f"] < 0.4
+    assert 0.8 * prep.column_height_target < prep.column_height < 1.6 * prep.column_height_target
+    assert 0.03 < prep.phi_f < 0.4
     # <N> of the column is the mean of its histogram, over every body
-    hist = {int(k): v for k, v in prep["N_hist_dem"].items()}
-    assert sum(hist.values()) == prep["bodies"]
-    assert prep["N_mean_dem"] == pytest.approx(sum(k * v for k, v in hist.items()) / prep["bodies"], rel=1e-12)
-    assert prep["steps"] % prep["steps_per_period"] == 0
-    assert "LIGGGHTS-PUBLIC 3.8.0" in prep["software"]["liggghts"]
-    assert json.loads(Path(prep["run_dir"], "params.json").read_text())["kind"] == "prepare"
+    hist = {int(k): v for k, v in prep.N_hist_dem.items()}
+    assert sum(hist.values()) == prep.bodies
+    assert prep.N_mean_dem == pytest.approx(sum(k * v for k, v in hist.items()) / prep.bodies, rel=1e-12)
+    assert prep.steps % prep.steps_per_period == 0
+    assert "LIGGGHTS-PUBLIC 3.8.0" in prep.software["liggghts"]
+    assert json.loads(Path(prep.run_dir, "params.json").read_text())["kind"] == "prepare"
 
 
 def test_collapse_deck_runs_and_reports_the_contract_keys(collapsed, prepared):
     for key in ("lw", "gamma", "f", "tau", "tau_ci", "beta", "beta_ci", "floor", "t50", "model", "collapsed",
                 "phi_f", "bodies", "lost_bodies", "N_mean_dem", "sim_seconds", "wall_seconds", "run_dir"):
-        assert key in collapsed, key
-    assert collapsed["gamma"] == 2.5 and collapsed["bodies"] == prepared[2]["bodies"]
+        assert key in collapsed.to_json(), key
+    assert collapsed.gamma == 2.5 and collapsed.bodies == prepared[2].bodies
     # the model reported is the one with the smaller AICc, and the floor is given for it only
-    assert collapsed["model"] == min(collapsed["aicc"], key=collapsed["aicc"].get)
-    assert (collapsed["floor"] is not None) == (collapsed["model"] == "floor")
-    assert collapsed["time_origin"] == "vibration start"
+    assert collapsed.model == min(collapsed.aicc, key=collapsed.aicc.get)
+    assert (collapsed.floor is not None) == (collapsed.model == "floor")
+    assert collapsed.time_origin == "vibration start"
 
 
 def test_refit_from_h_csv_reproduces_the_run_and_reads_the_old_time_origin(collapsed, tmp_path):
@@ -76,12 +77,12 @@ def test_refit_from_h_csv_reproduces_the_run_and_reads_the_old_time_origin(colla
 
     import pandas as pd
 
-    from dem.liggghts.column import load_collapse
+    from postprocess.collapse import load_collapse
 
-    h, fit = load_collapse(collapsed["run_dir"])
-    assert h.t.iloc[0] > 0 and fit["tau_fit"] == pytest.approx(collapsed["tau_fit"], rel=1e-9)
+    h, fit = load_collapse(collapsed.run_dir)
+    assert h.t.iloc[0] > 0 and fit["tau_fit"] == pytest.approx(collapsed.tau_fit, rel=1e-9)
     old = tmp_path / "old"
-    shutil.copytree(collapsed["run_dir"], old, ignore=shutil.ignore_patterns("frames"))
+    shutil.copytree(collapsed.run_dir, old, ignore=shutil.ignore_patterns("frames"))
     ramp = json.loads((old / "timing.json").read_text())["ramp"]
     table = pd.read_csv(old / "h.csv")
     table["t"] -= ramp
@@ -94,7 +95,7 @@ def test_refit_from_h_csv_reproduces_the_run_and_reads_the_old_time_origin(colla
 
 def test_h_from_dumps_matches_liggghts_own_output(collapsed, prepared):
     spec = prepared[0]
-    run = collapsed["run_dir"]
+    run = collapsed.run_dir
     phase = read_ave_time(os.path.join(run, "h_phase.txt"))
     by_step = {int(s): h for s, h, _ in phase}
     frames = sorted(os.listdir(os.path.join(run, "frames")))
@@ -115,7 +116,7 @@ def test_rerun_is_skipped_and_a_corrupted_record_is_reported(prepared, tmp_path)
     spec, root, prep = prepared
     again = prepare(spec, root)
     assert again == prep  # read back, not recomputed
-    params = Path(prep["run_dir"], "params.json")
+    params = Path(prep.run_dir, "params.json")
     saved = params.read_text()
     try:
         params.write_text('{"kind": "prepare", "spec": {"lw": 9}}')
@@ -129,9 +130,9 @@ def test_a_liggghts_error_names_the_run_and_exit_code(prepared, tmp_path):
     spec, root, prep = prepared
     (tmp_path / "collapse.lmp.j2").write_text("units si\nnot_a_command 1 2 3\n")
     with pytest.raises(LiggghtsRunError, match=r"collapse-g1\.500-.*exited with code [1-9].*ERROR") as err:
-        collapse(prep["run_dir"], spec, 1.5, template_dir=str(tmp_path))
+        collapse(prep.run_dir, spec, 1.5, template_dir=str(tmp_path))
     # and the run directory says so: the step, the exit code, the error line
-    failed = json.loads(next(Path(prep["run_dir"]).glob("collapse-g1.500-*/failed.json")).read_text())
+    failed = json.loads(next(Path(prep.run_dir).glob("collapse-g1.500-*/failed.json")).read_text())
     assert failed["step"] == "collapse: execute" and failed["exit_code"] == err.value.returncode != 0
     assert "ERROR" in failed["error"] and failed["type"] == "LiggghtsRunError"
 
@@ -139,7 +140,7 @@ def test_a_liggghts_error_names_the_run_and_exit_code(prepared, tmp_path):
 def test_missing_and_truncated_dumps_are_reported(collapsed, tmp_path):
     with pytest.raises(DumpError, match="missing"):
         read_frame(tmp_path / "none.vtu")
-    frames = os.path.join(collapsed["run_dir"], "frames")
+    frames = os.path.join(collapsed.run_dir, "frames")
     name = sorted(f for f in os.listdir(frames) if f.endswith(".vtu"))[-1]
     text = Path(frames, name).read_text()
     bad = tmp_path / "cut.vtu"
@@ -189,13 +190,13 @@ def test_a_blow_up_is_an_error(tmp_path):
 
 def test_reference_bed_deck_runs(tmp_path):
     from dem import io
-    from dem.liggghts import column
     from dem.liggghts.deck import render
     from dem.liggghts.runner import execute
+    from dem.liggghts.stage import deck_context, prime_seed
 
     spec = tiny_spec()
-    ctx = column._context(spec, "bed")
-    ctx["seeds"] = ctx["seeds"] + [column.prime_seed(7)]
+    ctx = deck_context(spec, "bed")
+    ctx["seeds"] = ctx["seeds"] + [prime_seed(7)]
     L = 10 * spec.D
     ctx.update({"restart": None, "box": {"xlo": 0.0, "xhi": L, "ylo": 0.0, "yhi": L, "zlo": -0.001, "zhi": 2 * L},
                 "n_spheres": 100, "diameter": spec.D, "settle_steps": 100, "steps": 100, "dump_out": "bed.vtu"})
@@ -209,8 +210,8 @@ def test_reference_bed_deck_runs(tmp_path):
 def test_a_run_over_its_time_limit_is_stopped(prepared):
     spec, root, prep = prepared
     with pytest.raises(LiggghtsRunError, match="timed out after 0.5 s"):
-        collapse(prep["run_dir"], spec, 1.25, t_collapse=5.0, timeout=0.5)
-    failed = json.loads(next(Path(prep["run_dir"]).glob("collapse-g1.250-*/failed.json")).read_text())
+        collapse(prep.run_dir, spec, 1.25, t_collapse=5.0, timeout=0.5)
+    failed = json.loads(next(Path(prep.run_dir).glob("collapse-g1.250-*/failed.json")).read_text())
     assert failed["signal"] == "SIGTERM" and failed["step"] == "collapse: execute"
 
 
@@ -219,15 +220,15 @@ def test_rolling_resistance_and_flat_sections_run_in_liggghts(tmp_path):
     flat (two-chain) section; both give a column and a collapse."""
     spec = tiny_spec(seed=4, material={"rolling_friction": 0.2}, section_width=2.0)
     prep = prepare(spec, tmp_path)
-    assert prep["bodies"] > 5 and prep["lost_bodies"] == 0
+    assert prep.bodies > 5 and prep.lost_bodies == 0
     from dem.liggghts.clump import sphere_chain
 
     n_round = len(sphere_chain(spec.shape, spec.D))
-    assert 2 * n_round - 2 <= prep["spheres_per_body"] <= 2 * n_round + 4  # inner and outer chains differ in length
-    deck = Path(prep["run_dir"], "prepare.in").read_text()
+    assert 2 * n_round - 2 <= prep.spheres_per_body <= 2 * n_round + 4  # inner and outer chains differ in length
+    deck = Path(prep.run_dir, "prepare.in").read_text()
     assert "rolling_friction epsd2" in deck and "coefficientRollingFriction" in deck
-    res = collapse(prep["run_dir"], spec, 2.0)
-    assert res["bodies"] == prep["bodies"] and np.isfinite(res["tau_fit"])
+    res = collapse(prep.run_dir, spec, 2.0)
+    assert res.bodies == prep.bodies and np.isfinite(res.tau_fit)
 
 
 def test_preparation_tops_up_to_the_target_height_and_records_its_series(tmp_path):
@@ -235,16 +236,16 @@ def test_preparation_tops_up_to_the_target_height_and_records_its_series(tmp_pat
     spec = tiny_spec(seed=5, phi_prep=0.04, height_tolerance=0.1, t_topup=2 / 30, max_topups=3,
                      prep_dump_periods=1)
     prep = prepare(spec, tmp_path)
-    run = Path(prep["run_dir"])
-    assert prep["topups"] >= 1
-    assert prep["height_ok"] and abs(prep["height_ratio"] - 1) <= 0.1
-    assert prep["aspect_ratio"] == pytest.approx(prep["column_height"] / spec.tube_diameter)
-    assert len(prep["vib_start_steps"]) == 1 + prep["topups"]
+    run = Path(prep.run_dir)
+    assert prep.topups >= 1
+    assert prep.height_ok and abs(prep.height_ratio - 1) <= 0.1
+    assert prep.aspect_ratio == pytest.approx(prep.column_height / spec.tube_diameter)
+    assert len(prep.vib_start_steps) == 1 + prep.topups
     # the pour reached its count, and the top-ups added to it
-    assert prep["pour_count"] > 0 and prep["bodies_poured"] == prep["pour_count"] < prep["bodies_inserted"]
+    assert prep.pour_count > 0 and prep.bodies_poured == prep.pour_count < prep.bodies_inserted
     series = pd.read_csv(run / "prep_series.csv")
-    assert series.loc[series["t"] <= 0, "bodies"].iloc[-1] == prep["bodies_poured"]
-    assert series["bodies"].iloc[-1] == prep["bodies"]
+    assert series.loc[series["t"] <= 0, "bodies"].iloc[-1] == prep.bodies_poured
+    assert series["bodies"].iloc[-1] == prep.bodies
     assert series["t"].iloc[0] < 0 < series["t"].iloc[-1]  # the pour, then the shaking
     assert 0 < series["phi"].iloc[-1] < 0.5
     assert len(list((run / "prep_frames").glob("p_*.vtu"))) >= 3
@@ -255,10 +256,10 @@ def test_contact_record_lists_every_clump_contact_with_body_ids(prepared):
 
     spec, root, prep = prepared
     every = 20
-    res = collapse(prep["run_dir"], spec, 3.0, dump_periods=2, contacts={"windows": [[0, 2 / 30]], "every": every})
-    files = contact_files(res["run_dir"])
+    res = collapse(prep.run_dir, spec, 3.0, dump_periods=2, contacts={"windows": [[0, 2 / 30]], "every": every})
+    files = contact_files(res.run_dir)
     assert len(files) == 2 * spec.steps_per_period // every
-    n_sph = prep["spheres_per_body"]
+    n_sph = prep.spheres_per_body
     rows = np.concatenate([read_contact_dump(f)[1] for f in files])
     assert len(rows) > 0 and (rows[:, 12] > 0).all()
     # ms_id: the bodies of the two spheres (atom ids are consecutive per body)
@@ -273,49 +274,49 @@ def test_contact_record_lists_every_clump_contact_with_body_ids(prepared):
     # Gamma = 3 from the first period: some contacts slide, and bodies in contact move along each other's chain
     assert cs.coulomb_fraction > 0 and cs.handovers > 0
     # the same run without a record has another name: ordinary runs keep theirs
-    assert Path(res["run_dir"]).name != Path(collapse(prep["run_dir"], spec, 3.0, dump_periods=2)["run_dir"]).name
+    assert Path(res.run_dir).name != Path(collapse(prep.run_dir, spec, 3.0, dump_periods=2).run_dir).name
 
 
 def test_a_z_column_prepares_and_collapses_in_liggghts(tmp_path):
     spec = tiny_spec(shape={"shape": "z"}, tube_diameter=0.022)
     prep = prepare(spec, tmp_path)
-    run = Path(prep["run_dir"])
+    run = Path(prep.run_dir)
     assert run.name.startswith("prep-z-lw0.400-s3-")
-    assert prep["bodies"] == prep["bodies_inserted"] > 10 and prep["lost_bodies"] == 0
+    assert prep.bodies == prep.bodies_inserted > 10 and prep.lost_bodies == 0
     # the pose fit (checked to 1e-3 D inside read_prepared) placed every z; its entanglements use
     # the z's two triangles, so the count differs from the u's on the same pour (seed 3)
     u = prepare(tiny_spec(), tmp_path / "u")
-    assert prep["N_mean_dem"] > 0 and u["N_mean_dem"] > 0 and prep["N_mean_dem"] != u["N_mean_dem"]
-    res = collapse(prep["run_dir"], spec, 2.5, dump_periods=2)
-    assert res["bodies"] == prep["bodies"] and res["lost_bodies"] == 0
+    assert prep.N_mean_dem > 0 and u.N_mean_dem > 0 and prep.N_mean_dem != u.N_mean_dem
+    res = collapse(prep.run_dir, spec, 2.5, dump_periods=2)
+    assert res.bodies == prep.bodies and res.lost_bodies == 0
 
 
 def test_a_collapse_of_its_own_settings_runs_on_the_same_preparation(prepared):
     """f, friction and the tangential model set for the collapse only: LIGGGHTS takes them from
     the restart's preparation; the vibration starts on a whole period of the new frequency."""
     spec, root, prep = prepared
-    before = Path(prep["run_dir"], "result.json").read_text()
+    before = Path(prep.run_dir, "result.json").read_text()
     own = {"f": 20, "tangential": "no_history", "friction": 0.7}
-    res = collapse(prep["run_dir"], spec, 2.0, dump_periods=2, collapse_set=own)
-    run = Path(res["run_dir"])
-    plain = Path(collapse(prep["run_dir"], spec, 2.0, dump_periods=2)["run_dir"])
-    assert run.parent == plain.parent == Path(prep["run_dir"]) and run.name != plain.name
-    assert res["f"] == 20.0 and res["collapse_set"] == {"f": 20.0, "friction": 0.7, "tangential": "no_history"}
-    assert json.loads((run / "params.json").read_text())["set"] == res["collapse_set"]
-    assert Path(prep["run_dir"], "result.json").read_text() == before  # the preparation is untouched
+    res = collapse(prep.run_dir, spec, 2.0, dump_periods=2, collapse_set=own)
+    run = Path(res.run_dir)
+    plain = Path(collapse(prep.run_dir, spec, 2.0, dump_periods=2).run_dir)
+    assert run.parent == plain.parent == Path(prep.run_dir) and run.name != plain.name
+    assert res.f == 20.0 and res.collapse_set == {"f": 20.0, "friction": 0.7, "tangential": "no_history"}
+    assert json.loads((run / "params.json").read_text())["set"] == res.collapse_set
+    assert Path(prep.run_dir, "result.json").read_text() == before  # the preparation is untouched
     deck = (run / "collapse.in").read_text()
     assert "pair_style      gran model hertz tangential no_history" in deck and "0.7 0.5 0.5" in deck
     tm = json.loads((run / "timing.json").read_text())
     spp20 = column_spec(0.4, seed=3, preset="quick", **{**TINY, "f": 20}).steps_per_period
     assert tm["steps_per_period"] == spp20 and tm["t0_step"] % spp20 == 0
-    wait = tm["t0_step"] - prep["steps"]
+    wait = tm["t0_step"] - prep.steps
     assert 0 < wait < spp20 and f"run {wait}" in deck  # the freed column waits for the next whole period
     phase = read_ave_time(run / "h_phase.txt")
     assert phase[phase[:, 0] >= tm["t0_step"]][0, 0] == tm["t0_step"]
     # the phase samples fall once per period of the new frequency, from the vibration start
     steps = phase[phase[:, 0] >= tm["t0_step"], 0]
     assert (np.diff(np.unique(steps)) == spp20).all()
-    assert res["sim_seconds"] == pytest.approx(tm["collapse_steps"] * tm["dt"])
+    assert res.sim_seconds == pytest.approx(tm["collapse_steps"] * tm["dt"])
     h = pd.read_csv(run / "h.csv")
     assert np.isfinite(h["h_phase_over_h0"]).all() and h["h_phase_over_h0"].iloc[0] == pytest.approx(1, abs=0.05)
 
@@ -324,9 +325,9 @@ def test_a_collapse_with_constant_springs_runs_on_a_hertz_preparation(prepared):
     """model hooke/stiffness (the ratcheting hypothesis) restarts a Hertz-prepared packing: LIGGGHTS reads
     the springs' tables, and the freed column stands (h/h0 near 1 after the ramp)."""
     spec, root, prep = prepared
-    res = collapse(prep["run_dir"], spec, 1.5, dump_periods=2, collapse_set={"normal": "hooke/stiffness"})
-    run = Path(res["run_dir"])
-    assert res["collapse_set"] == {"normal": "hooke/stiffness"}
+    res = collapse(prep.run_dir, spec, 1.5, dump_periods=2, collapse_set={"normal": "hooke/stiffness"})
+    run = Path(res.run_dir)
+    assert res.collapse_set == {"normal": "hooke/stiffness"}
     deck = (run / "collapse.in").read_text()
     assert "pair_style      gran model hooke/stiffness tangential history" in deck
     assert "property/global kn peratomtypepair 3" in deck
@@ -339,21 +340,21 @@ def test_a_collapse_on_a_wider_plate_grows_the_domain_and_keeps_the_bodies(prepa
     (fresh plate mesh); a narrower plate than the preparation's is a one-line error."""
     spec, root, prep = prepared
     wide = 2 * spec.plate_half_width
-    res = collapse(prep["run_dir"], spec, 2.0, dump_periods=2, collapse_set={"plate_half_width": wide})
-    run = Path(res["run_dir"])
+    res = collapse(prep.run_dir, spec, 2.0, dump_periods=2, collapse_set={"plate_half_width": wide})
+    run = Path(res.run_dir)
     deck = (run / "collapse.in").read_text()
     assert f"change_box      all x final {-1.05 * wide} {1.05 * wide}" in deck
     assert "fix shake all move/mesh mesh plate_wide" in deck
-    assert res["lost_bodies"] == 0
+    assert res.lost_bodies == 0
     h = pd.read_csv(run / "h.csv")  # the column stands on the new plate when the vibration starts
     assert h["h_phase_over_h0"].iloc[0] == pytest.approx(1, abs=0.05)
     xs = [float(line.split()[1]) for line in (run / "plate_wide.stl").read_text().splitlines()
           if line.strip().startswith("vertex")]
     assert max(xs) == pytest.approx(wide)
-    before = sorted(p.name for p in Path(prep["run_dir"]).iterdir())
+    before = sorted(p.name for p in Path(prep.run_dir).iterdir())
     with pytest.raises(InputError, match="plate_half_width must be >= the preparation's"):
-        collapse(prep["run_dir"], spec, 2.0, dump_periods=2, collapse_set={"plate_half_width": spec.plate_half_width / 2 + 0.01})
-    assert sorted(p.name for p in Path(prep["run_dir"]).iterdir()) == before  # nothing written
+        collapse(prep.run_dir, spec, 2.0, dump_periods=2, collapse_set={"plate_half_width": spec.plate_half_width / 2 + 0.01})
+    assert sorted(p.name for p in Path(prep.run_dir).iterdir()) == before  # nothing written
 
 
 def _interrupt_after_checkpoint(run_once, run_glob, min_step):
@@ -410,13 +411,13 @@ def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path,
               checkpoint_every=5 / 30)  # 6 chunks of 5 periods, a checkpoint after each of the first 5
     copies = []
     for name in ("reference", "resumed", "plain"):  # the same prepared column, three times
-        dst = tmp_path / name / Path(prep["run_dir"]).name
-        shutil.copytree(prep["run_dir"], dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
+        dst = tmp_path / name / Path(prep.run_dir).name
+        shutil.copytree(prep.run_dir, dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
         copies.append(dst)
     ref = collapse(copies[0], spec, 2.5, **kw)
     plain = collapse(copies[2], spec, 2.5, **{**kw, "checkpoint_every": 0})
-    assert np.array_equal(read_ave_time(Path(ref["run_dir"]) / "h_phase.txt"),
-                          read_ave_time(Path(plain["run_dir"]) / "h_phase.txt"))  # checkpoints change nothing
+    assert np.array_equal(read_ave_time(Path(ref.run_dir) / "h_phase.txt"),
+                          read_ave_time(Path(plain.run_dir) / "h_phase.txt"))  # checkpoints change nothing
     exc = _interrupt_after_checkpoint(lambda: collapse(copies[1], spec, 2.5, **kw),
                                       lambda: copies[1].glob("collapse-g2.500-*"),
                                       lambda d: _timing(d)["t0_step"] + 3 * 5 * _timing(d)["steps_per_period"])
@@ -432,18 +433,18 @@ def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path,
             collapse(copies[1], spec, 2.5, **kw)
         outcomes = ["interrupted", "failed", "done"]
     res = collapse(copies[1], spec, 2.5, **kw)
-    assert Path(res["run_dir"]) == run_dir
+    assert Path(res.run_dir) == run_dir
     assert [a["outcome"] for a in RunDir(run_dir).attempts()] == outcomes
     tm = json.loads((run_dir / "timing.json").read_text())
     step = tm["resumed_from"][-1]
     assert tm["resumed_from"] == ([kept[-1]] if corrupt else []) + [kept[0] if corrupt else kept[-1]]
-    assert res["resumed_from"] == tm["resumed_from"]
-    assert tm["h0"] == float(re.search(r"^DEM_H0 (\S+)", (Path(ref["run_dir"]) / "log.liggghts").read_text(),
+    assert res.resumed_from == tm["resumed_from"]
+    assert tm["h0"] == float(re.search(r"^DEM_H0 (\S+)", (Path(ref.run_dir) / "log.liggghts").read_text(),
                                         flags=re.M).group(1))  # as the first attempt measured it
     spp = tm["steps_per_period"]
     assert (step - tm["t0_step"]) % (5 * spp) == 0 and step < tm["t0_step"] + tm["collapse_steps"]
     assert (run_dir / "resume.in").exists() and (run_dir / f"log.to{step}.liggghts").exists()
-    ref_dir = Path(ref["run_dir"])
+    ref_dir = Path(ref.run_dir)
     for name in ("h_phase", "h_mean"):
         a, b = read_series(ref_dir, name, None), read_series(run_dir, name, step)
         assert a[:, 0].tolist() == b[:, 0].tolist()  # every period, once
@@ -457,7 +458,7 @@ def test_an_interrupted_collapse_resumes_from_its_checkpoint(prepared, tmp_path,
     assert abs(mean_b[first][0, 1] / mean_a[first][0, 1] - 1) < 0.01
     assert sorted(p.name for p in (ref_dir / "frames").iterdir()) == sorted(p.name for p in (run_dir / "frames").iterdir())
     assert not list(run_dir.glob("checkpoint*")) and not list(run_dir.glob("restart_forced_*"))
-    assert res["sim_seconds"] == ref["sim_seconds"] and res["lost_bodies"] == ref["lost_bodies"] == 0
+    assert res.sim_seconds == ref.sim_seconds and res.lost_bodies == ref.lost_bodies == 0
     assert len(pd.read_csv(run_dir / "h.csv")) == len(pd.read_csv(ref_dir / "h.csv"))
 
 
@@ -466,15 +467,15 @@ def test_a_collapse_whose_liggghts_run_finished_is_read_not_run_again(prepared, 
     next run reads the outputs, and runs nothing; after a failed attempt it runs again (from the
     start: this short record has no checkpoint)."""
     spec, _, prep = prepared
-    dst = tmp_path / Path(prep["run_dir"]).name
-    shutil.copytree(prep["run_dir"], dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
+    dst = tmp_path / Path(prep.run_dir).name
+    shutil.copytree(prep.run_dir, dst, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
     first = collapse(dst, spec, 2.5, dump_periods=2)
-    run_dir = Path(first["run_dir"])
+    run_dir = Path(first.run_dir)
     (run_dir / "result.json").unlink()
     stamp = (run_dir / "stdout.txt").stat().st_mtime_ns
     again = collapse(dst, spec, 2.5, dump_periods=2)
     assert (run_dir / "stdout.txt").stat().st_mtime_ns == stamp  # LIGGGHTS did not run
-    assert again["t50"] == first["t50"] and again["sim_seconds"] == first["sim_seconds"]
+    assert again.t50 == first.t50 and again.sim_seconds == first.sim_seconds
     # but after a failed attempt (outputs that could not be read, say) the outputs are made again
     from dem.store import RunDir
 
@@ -482,7 +483,7 @@ def test_a_collapse_whose_liggghts_run_finished_is_read_not_run_again(prepared, 
     RunDir(run_dir).mark_failed(ValueError("h(t) output truncated"))
     third = collapse(dst, spec, 2.5, dump_periods=2)
     assert (run_dir / "stdout.txt").stat().st_mtime_ns != stamp
-    assert third["t50"] == first["t50"]  # the same seed, the same run
+    assert third.t50 == first.t50  # the same seed, the same run
 
 
 def test_an_interrupted_preparation_resumes_from_its_checkpoint(tmp_path):
@@ -500,10 +501,10 @@ def test_an_interrupted_preparation_resumes_from_its_checkpoint(tmp_path):
                      prep_dump_periods=1)
     ref = prepare(spec, tmp_path / "reference", checkpoint_every=5 / 30)
     plain = prepare(spec, tmp_path / "plain", checkpoint_every=0)
-    ref_dir, plain_dir = Path(ref["run_dir"]), Path(plain["run_dir"])
+    ref_dir, plain_dir = Path(ref.run_dir), Path(plain.run_dir)
     assert np.array_equal(read_frame(ref_dir / "column.vtu").points, read_frame(plain_dir / "column.vtu").points)
     assert (ref_dir / "prep_series.txt").read_text() == (plain_dir / "prep_series.txt").read_text()
-    assert ref["topups"] >= 1 and ref["resumed_from"] == []
+    assert ref.topups >= 1 and ref.resumed_from == []
     assert not list(ref_dir.glob("checkpoint*"))
 
     def after_three_chunks(d):
@@ -524,17 +525,17 @@ def test_an_interrupted_preparation_resumes_from_its_checkpoint(tmp_path):
     attempts = RunDir(run_dir).attempts()
     assert [a["outcome"] for a in attempts] == ["interrupted", "failed", "done"]
     # the cost of the column is every attempt's (the interrupted one made most of it)
-    assert all(a["seconds"] > 0 for a in attempts) and attempts[-1]["seconds"] >= res["wall_seconds"]
-    assert res["wall_seconds_total"] == pytest.approx(attempts[0]["seconds"] + attempts[1]["seconds"]
-                                                      + res["wall_seconds"])
-    assert ref["wall_seconds_total"] == ref["wall_seconds"]  # one attempt
+    assert all(a["seconds"] > 0 for a in attempts) and attempts[-1]["seconds"] >= res.wall_seconds
+    assert res.wall_seconds_total == pytest.approx(attempts[0]["seconds"] + attempts[1]["seconds"]
+                                                      + res.wall_seconds)
+    assert ref.wall_seconds_total == ref.wall_seconds  # one attempt
     step = kept[0]
-    assert res["resumed_from"] == [kept[-1], step]
+    assert res.resumed_from == [kept[-1], step]
     assert (run_dir / "resume.in").exists() and (run_dir / f"log.to{step}.liggghts").exists()
     # the pour and the start of the shaking were not run again
-    assert res["bodies_poured"] == ref["bodies_poured"] and res["vib_start_steps"][0] == ref["vib_start_steps"][0]
-    assert res["topups"] >= 1 and len(res["vib_start_steps"]) == 1 + res["topups"]
-    assert res["height_ok"] and res["lost_bodies"] == 0
+    assert res.bodies_poured == ref.bodies_poured and res.vib_start_steps[0] == ref.vib_start_steps[0]
+    assert res.topups >= 1 and len(res.vib_start_steps) == 1 + res.topups
+    assert res.height_ok and res.lost_bodies == 0
     a, b = read_ave_time(ref_dir / "prep_series.txt"), read_series(run_dir, "prep_series", step)
     before = a[:, 0] <= step
     assert np.array_equal(a[before], b[b[:, 0] <= step])
@@ -542,7 +543,7 @@ def test_an_interrupted_preparation_resumes_from_its_checkpoint(tmp_path):
     at = read_ave_time(run_dir / "prep_series.resume.txt")
     assert at[0, 0] == step and np.array_equal(at[0], a[a[:, 0] == step][0])  # the checkpointed state
     series = pd.read_csv(run_dir / "prep_series.csv")
-    assert series["bodies"].iloc[-1] == res["bodies"] and len(series) == len(b[b[:, 2] > 0])
+    assert series["bodies"].iloc[-1] == res.bodies and len(series) == len(b[b[:, 2] > 0])
     def frame_steps(d):
         return sorted(int(p.stem[2:]) for p in (d / "prep_frames").glob("p_*.vtu"))
 
@@ -551,7 +552,7 @@ def test_an_interrupted_preparation_resumes_from_its_checkpoint(tmp_path):
     assert frames[:len(upto)] == upto and len(set(frames)) == len(frames) and frames[-1] > step
     assert not list(run_dir.glob("checkpoint*")) and not list(run_dir.glob("restart_forced_*"))
     # the resumed column collapses like any other
-    assert collapse(res["run_dir"], spec, 2.5, dump_periods=2)["bodies"] == res["bodies"]
+    assert collapse(res.run_dir, spec, 2.5, dump_periods=2).bodies == res.bodies
 
 
 def test_the_pour_reaches_its_count_when_the_pile_grows_into_the_insertion_region(tmp_path):
@@ -561,7 +562,7 @@ def test_the_pour_reaches_its_count_when_the_pile_grows_into_the_insertion_regio
     starts above the pile, so the pour reaches its count."""
     spec = tiny_spec(phi_prep=0.4, phi_guess=0.6)
     prep = prepare(spec, tmp_path)
-    log = (Path(prep["run_dir"]) / "log.liggghts").read_text()
+    log = (Path(prep.run_dir) / "log.liggghts").read_text()
     bottoms = [float(v) for v in re.findall(r"^DEM_WAVE (\S+)", log.split("DEM_VIB_START")[0], flags=re.M)]
     assert len(bottoms) >= 3 and max(bottoms) > bottoms[0] + spec.D  # the region rose above the pile
-    assert prep["bodies_poured"] == prep["pour_count"] == prep["bodies_inserted"]
+    assert prep.bodies_poured == prep.pour_count == prep.bodies_inserted

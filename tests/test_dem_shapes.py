@@ -5,7 +5,7 @@ import pytest
 from dem.campaign import CampaignSpec, campaign_status
 from dem.errors import InputError
 from dem.liggghts.clump import sphere_chain
-from dem.liggghts.protocol import column_spec
+from dem.liggghts.specs import column_spec
 from dem.liggghts.rundirs import prepare_dir
 
 from geometry_refs import point_segment_distance

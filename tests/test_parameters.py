@@ -10,7 +10,9 @@ import pytest
 
 from dem.cli import main
 from dem.errors import InputError
-from dem.liggghts.protocol import PARAMS, PRESETS, ColumnSpec, Material, column_spec, parameter_table, parse_overrides
+from dem.liggghts.params import PARAMS, parameter_table, parse_overrides
+from dem.liggghts.presets import PRESETS
+from dem.liggghts.specs import ColumnSpec, Material, column_spec
 
 DOCS = Path(__file__).parent.parent / "docs" / "dem.md"
 
@@ -223,23 +225,23 @@ def test_zero_workers_and_a_missing_mc_table_are_errors(tmp_path, capsys):
     ({"fricton": 0.7}, r"did you mean friction\?"),
 ])
 def test_a_collapse_may_set_only_the_vibration_and_the_contact_coefficients(items, message):
-    from dem.liggghts.protocol import collapse_overrides
+    from dem.liggghts.specs import check_collapse_set
 
     with pytest.raises(InputError, match=message):
-        collapse_overrides(items)
+        check_collapse_set(items)
 
 
-def test_collapse_overrides_are_flat_sorted_and_applied_to_a_copy():
-    from dem.liggghts.protocol import collapse_overrides, with_collapse_overrides
+def test_collapse_sets_are_flat_sorted_and_applied_to_a_copy():
+    from dem.liggghts.specs import check_collapse_set, with_collapse_set
 
-    assert collapse_overrides(["tangential=no_history", "f=15", "friction=0.7"]) == \
+    assert check_collapse_set(["tangential=no_history", "f=15", "friction=0.7"]) == \
         {"f": 15.0, "friction": 0.7, "tangential": "no_history"}
     spec = column_spec(0.4)
-    own = with_collapse_overrides(spec, {"f": 15, "friction": 0.7})
+    own = with_collapse_set(spec, {"f": 15, "friction": 0.7})
     assert (own.f, own.material.friction, own.material.wall_friction) == (15.0, 0.7, spec.material.wall_friction)
     assert (spec.f, spec.material.friction) == (30.0, 0.5)
     assert own.steps_per_period == 2 * spec.steps_per_period
-    assert with_collapse_overrides(spec, {}) is spec
+    assert with_collapse_set(spec, {}) is spec
 
 
 @pytest.mark.parametrize("make", [
@@ -253,7 +255,7 @@ def test_a_spec_is_rebuilt_from_its_record(make):
     parameters left out of the record at their defaults included."""
     import json
 
-    from dem.liggghts.protocol import spec_of_record
+    from dem.liggghts.specs import spec_of_record
 
     spec = make()
     record = json.loads(json.dumps(spec.normalised()))

@@ -77,17 +77,17 @@ def test_the_bar_counts_steps_and_the_markers_refine_its_total():
 
 
 def test_the_preparation_and_collapse_plans_come_from_their_decks(tmp_path, monkeypatch):
-    from dem import io
-    from dem.liggghts.column import Collapse, Preparation
-    from dem.liggghts.protocol import column_spec
+    from dem.liggghts.collapse import Collapse
+    from dem.liggghts.preparation import Preparation
+    from dem.liggghts.specs import column_spec
     from dem.store import RunDir
+    from stage_records import finished_preparation
 
     monkeypatch.delenv("DEM_TEMPLATES", raising=False)
     spec = column_spec(0.4, height_tolerance=0.05, t_topup=1.0)
     stage = Preparation(spec, tmp_path)
     run = RunDir.init(*stage.location())
-    stage.write_input(run)
-    plan, spp = stage.plan, spec.steps_per_period
+    plan, spp = stage.write_input(run).plan, spec.steps_per_period
     deck = (run.path / "prepare.in").read_text()
     # the first shaking runs in chunks; its length is in the comment above them
     shake = int(re.search(r"^# (\d+) steps in chunks of", deck, flags=re.M).group(1))
@@ -96,16 +96,14 @@ def test_the_preparation_and_collapse_plans_come_from_their_decks(tmp_path, monk
     assert plan.markers["DEM_VIB_START"](5 * spp, 1, 5 * spp) == 5 * spp + shake + rest
     topup = plan.markers["DEM_TOPUP"](1, 1, 9 * spp)
     assert topup > 9 * spp + rest and plan.markers["DEM_END"](123, 1, 0) == 123
-    io.write_json(run.path / "result.json", {"bodies": 140, "steps": 104040, "spheres_per_body": 27,
-                                             "column_height": 0.0175, "run_dir": str(run.path)})
-    (run.path / "column.restart").write_text("")  # a finished preparation has its restart
+    finished_preparation(run.path, spec, bodies=140, steps=104040, column_height=0.0175)
     col = Collapse(run.path, spec, 2.0)
     col.check()
     crun = RunDir.init(*col.location())
-    col.write_input(crun)
+    cplan = col.write_input(crun).plan
     timing = json.loads((crun.path / "timing.json").read_text())
-    assert col.plan.start == 104040 and col.plan.end == timing["t0_step"] + timing["collapse_steps"]
-    assert col.plan.markers["DEM_STOP"](104040 + 7 * spp, 1, 0) == 104040 + 7 * spp  # a run that stops early
+    assert cplan.start == 104040 and cplan.end == timing["t0_step"] + timing["collapse_steps"]
+    assert cplan.markers["DEM_STOP"](104040 + 7 * spp, 1, 0) == 104040 + 7 * spp  # a run that stops early
 
 
 FAKE = """#!{python}

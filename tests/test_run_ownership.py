@@ -18,8 +18,8 @@ from fake_liggghts import wait_for
 from dem.campaign import prepare_task, spec_json
 from dem.campaign.driver import lost_task
 from dem.errors import Terminated
-from dem.liggghts import column
-from dem.liggghts.protocol import column_spec
+from dem.liggghts.preparation import Preparation, prepare
+from dem.liggghts.specs import column_spec
 from dem.liggghts.runner import LiggghtsRunError, execute, stop_all
 from dem.store import RunDir
 
@@ -48,15 +48,15 @@ def spec(seed=5):
 def test_a_column_command_records_its_failure_and_its_history(tmp_path, fake, monkeypatch):
     monkeypatch.setenv("FAKE_LIGGGHTS_FAIL", "prep-")
     with pytest.raises(LiggghtsRunError, match="exited with code 1"):
-        column.prepare(spec(), tmp_path / "runs")
+        prepare(spec(), tmp_path / "runs")
     run = RunDir(next((tmp_path / "runs").glob("prep-*")))
     failed = run.failure()
     assert failed["type"] == "LiggghtsRunError" and failed["step"] == "prepare: execute" and failed["exit_code"] == 1
     assert run.state()["state"] == "failed" and "exited with code 1" in run.state()["reason"]
     assert not (run.path / "running.json").exists()
     monkeypatch.delenv("FAKE_LIGGGHTS_FAIL")
-    res = column.prepare(spec(), tmp_path / "runs")  # the retry succeeds; the first failure stays in the history
-    assert res["software"]["mpi_procs"] == 1 and res["outputs"] == ["column.restart"]
+    res = prepare(spec(), tmp_path / "runs")  # the retry succeeds; the first failure stays in the history
+    assert res.software["mpi_procs"] == 1 and res.outputs == ["column.restart"]
     assert run.failure() is None and run.state()["state"] == "done"
     assert [a["outcome"] for a in run.attempts()] == ["failed", "done"]
     assert run.attempts()[0]["exit_code"] == 1 and "traceback" not in run.attempts()[0]
@@ -64,31 +64,31 @@ def test_a_column_command_records_its_failure_and_its_history(tmp_path, fake, mo
 
 def test_a_result_without_its_outputs_is_not_done_and_is_redone(tmp_path, fake):
     root = tmp_path / "runs"
-    first = column.prepare(spec(), root)
-    run = RunDir(first["run_dir"])
+    first = prepare(spec(), root)
+    run = RunDir(first.run_dir)
     (run.path / "column.restart").unlink()
     assert run.state() == {"state": "pending", "reason": "result.json without its outputs; will be redone",
                            "run_dir": str(run.path)}
-    again = column.prepare(spec(), root)
+    again = prepare(spec(), root)
     assert starts(fake) == 2 and (run.path / "column.restart").exists() and run.state()["state"] == "done"
-    assert again["wall_seconds"] != first["wall_seconds"]
+    assert again.wall_seconds != first.wall_seconds
     invalid = list(run.path.glob("result.invalid-*.json"))
-    assert len(invalid) == 1 and json.loads(invalid[0].read_text())["bodies"] == first["bodies"]
+    assert len(invalid) == 1 and json.loads(invalid[0].read_text())["bodies"] == first.bodies
 
 
 def test_a_finished_run_is_taken_without_the_binary(tmp_path, fake, monkeypatch):
     root = tmp_path / "runs"
-    column.prepare(spec(), root)
+    prepare(spec(), root)
     monkeypatch.setenv("DEM_LIGGGHTS", str(tmp_path / "no-such-binary"))
     rec = prepare_task(spec_json(spec()), str(root))
     assert rec["status"] == "done" and not (Path(rec["run_dir"]) / "failed.json").exists()
-    assert column.prepare(spec(), root)["bodies"] == 6
+    assert prepare(spec(), root).bodies == 6
 
 
 def test_a_process_that_died_holding_a_run_is_kept_in_its_history(tmp_path, fake):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    stage = column.Preparation(spec(), tmp_path / "runs")
+    stage = Preparation(spec(), tmp_path / "runs")
     run = stage.run_dir()
     (run.path / "running.json").write_text(json.dumps({"host": "here", "pid": dead.pid, "since": 1.0, "beat": 2.0}))
     stage.run(run)
@@ -100,10 +100,10 @@ def test_a_second_owner_waits_for_the_first_and_takes_its_result(tmp_path, fake,
     monkeypatch.setenv("FAKE_LIGGGHTS_SLEEP", "1.0")
     root = tmp_path / "runs"
     out, told = {}, []
-    first = threading.Thread(target=lambda: out.setdefault("first", column.prepare(spec(), root)))
+    first = threading.Thread(target=lambda: out.setdefault("first", prepare(spec(), root)))
     first.start()
     assert wait_for(lambda: any(root.glob("prep-*/running.json")))
-    second = column.prepare(spec(), root, on_wait=told.append)
+    second = prepare(spec(), root, on_wait=told.append)
     first.join(30)
     assert starts(fake) == 1 and second == out["first"]
     assert told and told[0]["pid"] == os.getpid()
@@ -132,7 +132,7 @@ def test_stop_all_interrupts_the_runs_of_other_threads(tmp_path, fake, monkeypat
 
     def work():
         try:
-            column.prepare(spec(), root)
+            prepare(spec(), root)
         except BaseException as exc:  # noqa: B036 - the interruption is what is tested
             raised.append(exc)
 

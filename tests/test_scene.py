@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dem.liggghts.column import read_collapse
+from dem.liggghts.collapse import read_collapse
 from dem.liggghts.mesh import plate_triangles, tube_triangles, write_stl
 from postprocess.vtk import mesh_part, read_frame, write_pvd
 

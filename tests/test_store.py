@@ -6,7 +6,8 @@ import pytest
 
 from dem.errors import InputError
 from dem.liggghts import deck
-from dem.liggghts.protocol import column_spec, parse_overrides
+from dem.liggghts.params import parse_overrides
+from dem.liggghts.specs import column_spec
 from dem.liggghts.rundirs import collapse_dir, collapse_params, prepare_dir, prepare_params
 from dem.store import param_hash
 
@@ -89,23 +90,24 @@ def test_the_deck_version_enters_the_identity_once_raised(monkeypatch):
 def test_runs_rendered_from_an_override_get_their_own_directory_and_record(tmp_path):
     """With the stand-in binary: a default run, then the same column with an override of the
     collapse template: not the default's result, another directory, and software.json says why."""
-    from dem.liggghts.column import collapse, prepare
+    from dem.liggghts.collapse import collapse
+    from dem.liggghts.preparation import prepare
 
     exe = str(fake_liggghts.install(tmp_path / "bin"))
     spec = column_spec(0.4, t_prep=2 / 30, t_settle=0.02, t_rest=1 / 30, t_collapse=4 / 30, ramp_periods=2,
                        column_height=0.006, tube_diameter=0.018, plate_half_width=0.04)
     root = tmp_path / "runs"
     prep = prepare(spec, root, exe)
-    assert Path(prep["run_dir"]) == prepare_dir(root, spec)
-    plain = collapse(prep["run_dir"], spec, 2.0, binary=exe)
+    assert Path(prep.run_dir) == prepare_dir(root, spec)
+    plain = collapse(prep.run_dir, spec, 2.0, binary=exe)
     tpl = override(tmp_path)
-    other = collapse(prep["run_dir"], spec, 2.0, binary=exe, template_dir=str(tpl))
-    assert other["run_dir"] != plain["run_dir"]
-    assert Path(other["run_dir"], "collapse.in").read_text().startswith("# an override")
-    soft = json.loads(Path(other["run_dir"], "software.json").read_text())
+    other = collapse(prep.run_dir, spec, 2.0, binary=exe, template_dir=str(tpl))
+    assert other.run_dir != plain.run_dir
+    assert Path(other.run_dir, "collapse.in").read_text().startswith("# an override")
+    soft = json.loads(Path(other.run_dir, "software.json").read_text())
     assert soft["templates"] == deck.templates_digest(str(tpl)) and soft["deck_version"] == deck.DECK_VERSION
     assert len(soft["deck_sha256"]) == 64
-    assert json.loads(Path(plain["run_dir"], "software.json").read_text())["templates"] is None
+    assert json.loads(Path(plain.run_dir, "software.json").read_text())["templates"] is None
     # and each is found again by its own identity
-    again = collapse(prep["run_dir"], spec, 2.0, binary=exe, template_dir=str(tpl))
-    assert again["run_dir"] == other["run_dir"]
+    again = collapse(prep.run_dir, spec, 2.0, binary=exe, template_dir=str(tpl))
+    assert again.run_dir == other.run_dir

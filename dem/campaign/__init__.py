@@ -3,7 +3,7 @@
 A campaign spec is a TOML file::
 
     name = "quick"
-    preset = "quick"            # column preset (dem.liggghts.protocol.PRESETS)
+    preset = "quick"            # column preset (dem.liggghts.presets.PRESETS)
     shapes = [0.15, 0.4, 1.0]   # l/w values, or {start = 0.1, stop = 0.7, step = 0.2}
     gammas = [2.0, 3.0]
     f = 30.0
@@ -36,7 +36,7 @@ list and ``sbatch`` all use:
 """
 from __future__ import annotations
 
-from ..liggghts.protocol import TUBE_REMOVALS
+from ..liggghts.specs import TUBE_REMOVALS
 from ..store import HEARTBEAT, LOCK, STALE_AFTER, RunDir, error_message
 from .driver import campaign_status, format_status, run_campaign
 from .report import collect_results, compare_campaigns, write_report

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from .. import checks
 from ..errors import InputError
-from ..liggghts.protocol import (SEED_MAX, check_gamma, check_tube_removal, collapse_overrides, column_spec,
-                                 parse_overrides, with_collapse_overrides)
+from ..liggghts.params import SEED_MAX, parse_overrides
+from ..liggghts.specs import check_collapse_set, check_gamma, check_tube_removal, column_spec, with_collapse_set
 from ..liggghts.rundirs import collapse_dir, prepare_dir
 
 SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "t_collapse_at",
@@ -40,7 +40,7 @@ class CampaignSpec:
     t_collapse_at: dict = field(default_factory=dict)  # {gamma: seconds}
     tube_removal: str = "instant"
     overrides: dict = field(default_factory=dict)
-    #: the collapses' own settings (protocol.COLLAPSE_SETTABLE: f, friction, tangential, ...), applied to
+    #: the collapses' own settings (specs.COLLAPSE_SET_KEYS: f, friction, tangential, ...), applied to
     #: preparations made without them: a hypothesis tested on the same prepared packings
     collapse_overrides: dict = field(default_factory=dict)
     store: str | None = None
@@ -120,7 +120,7 @@ class CampaignSpec:
         seen = {}
         for lw, shape in self.particles():  # validates lw, the shapes, f, preset and every override
             cs = self.column(lw, 0, shape)
-            with_collapse_overrides(cs, collapse_set)
+            with_collapse_set(cs, collapse_set)
             key = json.dumps(cs.normalised(), sort_keys=True, default=str)
             if key in seen:
                 raise InputError(f"shapes must not repeat a particle (its runs would be counted twice): "
@@ -136,7 +136,8 @@ class CampaignSpec:
         a table gives its family (``shape``, with ``angle``, ``arc_angle``, ``arc_segments``,
         ``vertices`` as it needs) and its ``lw`` (0 for a polyline, which fixes its own)."""
         from ..geometry import family_lw
-        from ..liggghts.protocol import PARAM, normal_shape
+        from ..liggghts.params import PARAM
+        from ..liggghts.specs import normalised_shape_spec
 
         out = []
         for entry in self.shapes:
@@ -146,7 +147,7 @@ class CampaignSpec:
                     lw = family_lw(rest.get("shape"), entry.get("lw"))
                 except InputError as exc:
                     raise InputError(f"shapes: {entry!r}: {exc}") from None
-                out.append((PARAM["lw"].parse(lw), normal_shape(rest)))
+                out.append((PARAM["lw"].parse(lw), normalised_shape_spec(rest)))
             elif isinstance(entry, (int, float)) and not isinstance(entry, bool):
                 out.append((float(entry), {}))
             else:
@@ -174,8 +175,8 @@ class CampaignSpec:
                            **parse_overrides(self.overrides))
 
     def collapse_set(self) -> dict:
-        """The collapses' own settings, checked and flat (:func:`~..liggghts.protocol.collapse_overrides`)."""
-        return collapse_overrides(self.collapse_overrides)
+        """The collapses' own settings, checked and flat (:func:`~..liggghts.specs.check_collapse_set`)."""
+        return check_collapse_set(self.collapse_overrides)
 
     def settings(self) -> str:
         """What sets this campaign apart from others: its preset and overrides, one line."""

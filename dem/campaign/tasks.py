@@ -1,6 +1,6 @@
 """The tasks of a campaign, as a worker (Dask or a SLURM array element) runs them.
 
-A task runs one stage of :mod:`dem.liggghts.column` in its run directory under
+A task runs one stage (:mod:`dem.liggghts.preparation`, :mod:`dem.liggghts.collapse`) in its run directory under
 :meth:`dem.store.RunDir.run` (the lock for the whole run, a heartbeat, every
 failure a record) and returns a small record: ``status`` done, failed (with
 ``error``) or elsewhere (another driver on a shared store runs it).  Tasks are
@@ -22,7 +22,7 @@ def spec_json(cs) -> str:
 
 def make_spec(text: str):
     """The ColumnSpec of :func:`spec_json`'s text."""
-    from ..liggghts.protocol import column_spec
+    from ..liggghts.specs import column_spec
 
     d = json.loads(text)
     return column_spec(d["lw"], d["seed"], d["preset"], shape=d.get("shape"), **d["params"])
@@ -60,10 +60,10 @@ def run_stage(stage) -> tuple[str, RunDir | None, str | None]:
 def prepare_task(spec_json: str, root: str) -> dict:
     """Prepare one column (runs on a worker).  Failures of any kind are records:
     ``status`` is done, failed (with ``error``) or elsewhere (another driver runs it)."""
-    from ..liggghts import column
+    from ..liggghts.preparation import Preparation
 
     try:
-        stage = column.Preparation(make_spec(spec_json), root)
+        stage = Preparation(make_spec(spec_json), root)
     except Exception as exc:  # a bad spec: there is no directory to record it in
         return {"status": "failed", "run_dir": None, "error": error_message(exc), "spec": spec_json}
     status, run, error = run_stage(stage)
@@ -74,23 +74,24 @@ def prepare_task(spec_json: str, root: str) -> dict:
 def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_removal: str = "instant",
                   collapse_set: dict | None = None) -> dict:
     """Collapse a prepared column at gamma (runs on a worker); a record like :func:`prepare_task`'s
-    (``prep``: the preparation's record; ``collapse_set``: the collapse's own settings).  A preparation run elsewhere is waited for, and its
-    result used."""
-    from ..liggghts import column
+    (``prep``: the preparation task's record; ``collapse_set``: the collapse's own settings).  A
+    preparation run elsewhere is waited for, and its result used."""
+    from ..liggghts.collapse import Collapse
+    from ..liggghts.results import PreparationResult
 
     rec = {"gamma": gamma, "prep_dir": prep["run_dir"], "run_dir": None}
     try:
         prep_run = RunDir(prep["run_dir"]) if prep["run_dir"] else None
         if prep["status"] == "elsewhere":
             prep_run.wait_unlocked()
-            if column.prepared(prep_run.path) is None:
+            if PreparationResult.load(prep_run.path) is None:
                 failed = prep_run.failure() or {}
                 return {**rec, "status": "failed", "error": "preparation did not finish elsewhere"
                         + (f": {failed['error']}" if failed.get("error") else "")}
         elif prep["status"] != "done":
             return {**rec, "status": "failed", "error": f"preparation failed: {prep['error']}"}
-        stage = column.Collapse(prep_run.path, make_spec(prep["spec"]), gamma, t_collapse,
-                                tube_removal=tube_removal, collapse_set=collapse_set)
+        stage = Collapse(prep_run.path, make_spec(prep["spec"]), gamma, t_collapse,
+                         tube_removal=tube_removal, collapse_set=collapse_set)
     except Exception as exc:
         return {**rec, "status": "failed", "error": error_message(exc)}
     status, run, error = run_stage(stage)
@@ -107,9 +108,9 @@ def run_here(run, root) -> dict:
     if run.kind == "prepare":
         task = lambda: prepare_task(spec_json(run.column), str(root))  # noqa: E731
     else:
-        from ..liggghts.column import prepared
+        from ..liggghts.results import PreparationResult
 
-        if prepared(prep.path) is None:
+        if PreparationResult.load(prep.path) is None:
             raise InputError(f"{prep.path}: preparation not finished; run its array task first")
         task = lambda: collapse_task({"status": "done", "run_dir": str(prep.path),  # noqa: E731
                                       "spec": spec_json(run.column)}, run.gamma, run.t_collapse, run.tube_removal,

@@ -11,8 +11,9 @@ it, provided the deck it would render now simulates what the first deck did
 resume step (recorded as ``resumed_from``, in ``timing.json`` or ``prep_plan.json``), and
 :func:`read_series` joins the two.  A preparation's log up to its last resume step is kept in
 ``log.resumed.liggghts`` (:func:`cut_log_history`), which its reader reads before the resumed
-attempt's.  The functions here touch files only; :class:`dem.liggghts.column.Collapse` and
-:class:`~dem.liggghts.column.Preparation` decide when to call them.
+attempt's.  The functions here touch files only; :mod:`.resume` and the stages
+(:class:`~dem.liggghts.preparation.Preparation`, :class:`~dem.liggghts.collapse.Collapse`) decide when
+to call them.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import re
 from pathlib import Path
 
 from .. import io
+from .markers import DEM_CHECKPOINT, DEM_H0, DEM_VIB_START, DEM_WAVE
 
 #: Simulated seconds between checkpoints (rounded up to whole chunks of a collapse, whole periods
 #: of a preparation's shaking); 0: none.
@@ -105,11 +107,11 @@ def logged_h0(run_dir) -> float | None:
     run_dir = Path(run_dir)
     for log in [run_dir / "log.liggghts", *sorted(run_dir.glob("log.to*.liggghts"))]:
         try:
-            m = re.search(r"^DEM_H0 (\S+)", log.read_text(errors="replace"), flags=re.M)
+            h0 = DEM_H0.first(log.read_text(errors="replace"))
         except OSError:
             continue
-        if m:
-            return float(m.group(1))
+        if h0 is not None:
+            return float(h0)
     return None
 
 
@@ -229,7 +231,7 @@ def _history_and(run_dir, attempt_log: Path | None) -> str:
 def logged_checkpoint(run_dir, step: int, attempt_log: Path | None) -> bool:
     """Whether the history and ``attempt_log`` hold checkpoint ``step``'s ``DEM_CHECKPOINT`` line
     (a hard kill can leave a checkpoint whose line the log's buffer never wrote)."""
-    return re.search(rf"^DEM_CHECKPOINT {step}\n", _history_and(run_dir, attempt_log), flags=re.M) is not None
+    return DEM_CHECKPOINT.line_end(_history_and(run_dir, attempt_log), step) is not None
 
 
 def cut_log_history(run_dir, step: int, attempt_log: Path | None) -> None:
@@ -240,10 +242,10 @@ def cut_log_history(run_dir, step: int, attempt_log: Path | None) -> None:
     interruption cut short.  Written atomically; cutting again at the same step changes nothing
     (the line's first occurrence is in the history by then)."""
     text = _history_and(run_dir, attempt_log)
-    m = re.search(rf"^DEM_CHECKPOINT {step}\n", text, flags=re.M)
-    if m is None:
-        raise ValueError(f"{run_dir}: no DEM_CHECKPOINT {step} line in the logs")
-    io.write_text(Path(run_dir) / LOG_HISTORY, text[:m.end()])
+    end = DEM_CHECKPOINT.line_end(text, step)
+    if end is None:
+        raise ValueError(f"{run_dir}: no {DEM_CHECKPOINT} {step} line in the logs")
+    io.write_text(Path(run_dir) / LOG_HISTORY, text[:end])
 
 
 def ran_past(log: Path, step: int) -> bool:
@@ -261,15 +263,15 @@ def ran_past(log: Path, step: int) -> bool:
 
 def vib_start(log: str) -> int:
     """The step at which a preparation's first shaking started (its first ``DEM_VIB_START``)."""
-    m = re.search(r"^DEM_VIB_START (\d+)", log, flags=re.M)
-    if m is None:
-        raise ValueError("no DEM_VIB_START line in the log")
-    return int(m.group(1))
+    step = DEM_VIB_START.first(log)
+    if step is None:
+        raise ValueError(f"no {DEM_VIB_START} line in the log")
+    return int(step)
 
 
 def pour_waves(log: str) -> int:
     """The pour waves a preparation ran before its first shaking (its ``DEM_WAVE`` lines)."""
-    return len(re.findall(r"^DEM_WAVE\b", log.split("DEM_VIB_START")[0], flags=re.M))
+    return DEM_WAVE.count(DEM_VIB_START.before(log))
 
 
 def keep_newest_two(run_dir, step: int) -> int:

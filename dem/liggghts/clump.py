@@ -1,4 +1,4 @@
-"""Multisphere clump templates built from the project's geometry."""
+"""Multisphere clump templates built from the project's geometry: the spheres of a particle, their file, their volume."""
 from __future__ import annotations
 
 import math
@@ -84,3 +84,22 @@ def write_clump_file(path, spheres: np.ndarray) -> None:
         f"{x:.10e} {y:.10e} {z:.10e} {r:.10e}" for x, y, z, r in spheres
     ]
     io.write_text(path, "\n".join(lines) + "\n")
+
+
+def clump_spheres(spec) -> np.ndarray:
+    """The clump of ``spec``'s particle (a ColumnSpec): its spheres (x, y, z, r in m, body frame)."""
+    return sphere_chain(spec.shape, spec.spacing * spec.D, spec.section_thickness * spec.D, spec.section_width * spec.D)
+
+
+def clump_volume(spheres: np.ndarray, samples: int = 400_000, seed: int = 0) -> float:
+    """Volume of the union of the clump's spheres (m^3), by seeded Monte Carlo: the fraction of
+    ``samples`` uniform points in the spheres' bounding box that fall inside one of them."""
+    rng = np.random.default_rng(seed)
+    r = spheres[:, 3]
+    lo = (spheres[:, :3] - r[:, None]).min(0)
+    hi = (spheres[:, :3] + r[:, None]).max(0)
+    pts = lo + (hi - lo) * rng.random((samples, 3))
+    inside = np.zeros(samples, bool)
+    for x, y, z, rr in spheres:
+        inside |= ((pts - (x, y, z)) ** 2).sum(1) < rr * rr
+    return float(np.prod(hi - lo) * inside.mean())

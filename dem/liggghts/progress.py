@@ -3,7 +3,7 @@
 LIGGGHTS prints a thermo line every period (``thermo`` in the decks): a header
 that starts with ``Step``, then rows whose first number is the time step, up to
 the ``Loop time`` line that ends each ``run``.  The decks also print markers,
-``DEM_VIB_START <step>``, ``DEM_TOPUP <round>``, ``DEM_STOP <step>``, ...  A
+``DEM_VIB_START <step>``, ``DEM_TOPUP <round>``, ``DEM_STOP <step>``, ... (:mod:`.markers`).  A
 :class:`StepPlan` says which steps a run goes through (from the deck, before it
 runs: the start, the expected end, and how the markers refine that end when
 the deck loops); :class:`ThermoParser` reads the steps and markers from the
@@ -15,7 +15,10 @@ import re
 from dataclasses import dataclass, field
 from typing import Callable
 
-_MARKER = re.compile(r"^(DEM_[A-Z_]+)\s+(-?\d+)\s*$")
+from .markers import INTEGER_MARKERS
+
+#: a marker line whose value is an integer (a step or a round)
+_MARKER = re.compile(rf"^({'|'.join(INTEGER_MARKERS)})\s+(-?\d+)\s*$")
 
 
 @dataclass

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from dem import io
-from dem.liggghts.protocol import spec_of_record
+from dem.liggghts.specs import spec_of_record
 from postprocess.contacts import ContactStatistics, contact_files, read_contact_dump
 from postprocess.figures import pyplot, save_png
 

@@ -1,33 +1,28 @@
-"""Physical set-up of a DEM column: materials, geometry, protocol, presets.
+"""What defines a DEM column: its material, particle, geometry and protocol (:class:`ColumnSpec`).
 
 SI units throughout (m, s, kg, Pa).  The u-particle follows the experiment:
 backbone w = 1.17 cm between arm centre lines, rod diameter D = w / 14, steel
 density 7850 kg/m^3; the Young's modulus is reduced (default 1e7 Pa) to keep
 the time step affordable.  Every parameter's type, unit and allowed range is
-one table, :data:`PARAMS`, which the command line, campaign specs, presets,
-validation and docs/dem.md all go by.
+one table, :data:`~.params.PARAMS`; the presets are in :mod:`.presets`.
 """
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import asdict, dataclass, field, replace
 
 from ..errors import InputError
-from ..geometry import LW_MIN_NONZERO, LW_RANGE, SHAPES, make_shape, parse_vertices, shape_spec
+from ..geometry import SHAPES, make_shape, parse_vertices, shape_spec
 from ..store import as_floats
+from .params import GAMMA_RANGE, PARAM, PARAMS, parse_overrides
+from .presets import PRESETS
 
 #: Gravitational acceleration, m/s^2 (Gamma = A omega^2 / G; the decks' ``fix gravity``).
 G = 9.81
 #: Speed at which the tube rises with ``tube_removal = "lift"``, m/s.
 LIFT_SPEED = 0.05
-
-#: Allowed ranges of the vibration parameters.
-GAMMA_RANGE = (0.0, 10.0)
 #: How a collapse removes the tube: at once, lifted at LIFT_SPEED, or kept (the shaking in the tube goes on)
 TUBE_REMOVALS = ("instant", "lift", "kept")
-FREQ_RANGE = (1.0, 1000.0)
-
 
 #: The most steps one LIGGGHTS `run` command takes (a 32-bit count).
 MAX_RUN_STEPS = 2**31 - 1
@@ -191,253 +186,38 @@ ADDED_LATER = {"section_thickness": 1.0, "section_width": 1.0, "material.rolling
                "material.normal": "hertz", "material.hooke_velocity": 0.1, "material.kt_over_kn": 0.0}
 
 
-#: Presets.  ``quick``: a small column for qualitative comparisons of shapes by
-#: t50 on a laptop (a preparation and two collapses in a few minutes);
-#: ``paper``: the experiment's column and protocol, for clusters.
-PRESETS: dict[str, dict] = {
-    # the defaults of ColumnSpec; its time step, 0.2 Rayleigh times: t50, tau and the floor agree
-    # with 0.1 within the replica spread at half the cost (docs/dem-validity.md, "Time step")
-    "quick": {"dt_fraction": 0.2},
-    # the quick column with the experiment's preparation: 20 s of shaking at Gamma = 2 to the target
-    # height, and 20 s records.  Part II's item 1 (docs/dem-validity.md, "The whole of item 1"): against
-    # quick's 0.3 s it doubles tau, brings a Gamma dependence (Delta' 4.25 [2.80, 5.70] against 1.18
-    # [-1.21, 3.79]) and sets the aspect ratio to the experiment's; it costs ~1,200 core-s per preparation
-    "protocol": {
-        "dt_fraction": 0.2,
-        "t_prep": 20.0,
-        "t_collapse": 20.0,
-        "phi_prep": 0.195,
-        "height_tolerance": 0.05,
-        "t_topup": 2.0,
-        "prep_dump_periods": 15,
-    },
-    # the experiment's column and protocol; E = 1e8 Pa (closer to steel than 1e7, which lets the
-    # column slump further at Gamma = 1.5: docs/dem-validity.md, "Stiffness"), time step 0.1
-    "paper": {
-        "dt_fraction": 0.1,
-        "material": {"youngs": 1.0e8},
-        "tube_diameter": 0.044,
-        "column_height": 0.03,
-        "t_prep": 20.0,
-        "t_collapse": 1200.0,
-        "t_settle": 0.3,
-        "plate_half_width": 0.15,
-        # the experiment's h0 is the height of the *prepared* column: pour the number of bodies that fills it
-        # at the phi_f measured after 20 s, then top up to within 5 % (docs/dem-validity.md, part II)
-        "phi_prep": 0.195,
-        "height_tolerance": 0.05,
-    },
-}
-
-
-# ------------------------------------------------------------ the parameter table
-@dataclass(frozen=True)
-class Param:
-    """One column parameter: its type, unit, allowed range and meaning.
-
-    ``range`` is an interval, ``(lo, hi]`` with ``(``/``)`` open and ``[``/``]``
-    closed ends (``inf`` for no bound), or the allowed words, ``a|b``.
-    """
-
-    name: str
-    kind: type  # float, int or str
-    unit: str  # "" when dimensionless
-    range: str
-    meaning: str
-    material: bool = False  # a field of Material (set flat: youngs=1e8)
-
-    @property
-    def span(self) -> str:
-        """The range with its unit, as the docs give it."""
-        return f"{self.range} {self.unit}" if self.unit else self.range
-
-    @property
-    def phrase(self) -> str:
-        """The range as error messages say it: "in [0, 1]", or "0 or in [1e-06, 1.3]"."""
-        parts = [part if part[0] not in "([" else f"in {part}" for part in self.range.split(" or ")]
-        return " or ".join(parts) + (f" {self.unit}" if self.unit else "")
-
-    def contains(self, v: float) -> bool:
-        """Whether ``v`` is in the range: an interval, or alternatives joined by " or " (each an
-        interval or a single number, as l/w's "0 or [1e-06, 1.3]")."""
-        return any(_within(part, v) for part in self.range.split(" or "))
-
-    def parse(self, value):
-        """``value`` (a number, or a string from the command line) as this parameter's
-        type, checked against its range; anything else raises a one-line InputError."""
-        if self.kind is str:
-            words = self.range.split("|")
-            if value not in words:
-                raise InputError(f"{self.name} must be one of {', '.join(words)}, got {value!r}")
-            return value
-        number = _number(value)
-        whole = self.kind is int
-        if number is None or not math.isfinite(number) or (whole and number != int(number)):
-            sep = " " if self.phrase.startswith("in ") else ": "
-            raise InputError(f"{self.name} must be {'an integer' if whole else 'a number'}{sep}{self.phrase}, "
-                             f"got {value!r}")
-        if not self.contains(number):
-            raise InputError(f"{self.name} must be {self.phrase}, got {number:g}")
-        return int(number) if whole else number
-
-
-def _within(interval: str, v: float) -> bool:
-    if interval[0] not in "([":
-        return v == float(interval)
-    lo, hi = (float(x) for x in interval[1:-1].split(","))
-    return ((lo < v) if interval[0] == "(" else (lo <= v)) and ((v < hi) if interval[-1] == ")" else (v <= hi))
-
-
-def _number(value) -> float | None:
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, str):
-        try:
-            return float(value.strip())
-        except ValueError:
-            return None
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return None
-
-
-#: The largest seed of a pour: LIGGGHTS's prime seeds, ~7.9e6 x seed, must fit a 32-bit integer.
-SEED_MAX = 250
-
-#: Every column parameter (the fields of ColumnSpec and Material), in one table: ``--set``,
-#: campaign ``[overrides]``, the presets, ColumnSpec.validate() and the table in docs/dem.md
-#: (:func:`parameter_table`) all go by it.  Ranges come from physics and from LIGGGHTS.
-PARAMS: tuple[Param, ...] = (
-    Param("lw", float, "", f"{LW_RANGE[0]:g} or [{LW_MIN_NONZERO:g}, {LW_RANGE[1]:g}]",
-          "arm length over backbone length, l/w (--lw)"),
-    Param("seed", int, "", f"[0, {SEED_MAX}]", "seed of the pour (--seed); LIGGGHTS's prime seeds, ~7.9e6 x seed, must fit "
-                                      "a 32-bit integer"),
-    Param("preset", str, "", "|".join(PRESETS), "base parameter set (--preset)"),
-    Param("w", float, "m", "[0.001, 1]", "backbone length between the arms' centre lines"),
-    Param("d_over_w", float, "", "[0.001, 0.5)", "rod diameter D over w"),
-    Param("spacing", float, "D", "[0.1, 2]", "sphere spacing along the centre line (at most 2 x section_thickness)"),
-    Param("section_thickness", float, "D", "[0.2, 3]", "sphere diameter: the rod's thickness normal to the u's plane"),
-    Param("section_width", float, "D", "[0.2, 3]", "the rod's width in the u's plane (>= section_thickness; wider: "
-                                                   "parallel sphere chains, a flat rod)"),
-    Param("tube_diameter", float, "m", "(0, 10]", "inner diameter of the tube (>= 1.2 x the particle's width)"),
-    Param("column_height", float, "m", "(0, 10]", "target height h0 of the prepared column (>= D)"),
-    Param("phi_guess", float, "", "(0, 0.6]", "packing fraction that sizes the pour's waves"),
-    Param("f", float, "Hz", f"({FREQ_RANGE[0]:g}, {FREQ_RANGE[1]:g}]", "vibration frequency"),
-    Param("gamma_prep", float, "g", f"({GAMMA_RANGE[0]:g}, {GAMMA_RANGE[1]:g}]",
-          "peak acceleration of the in-tube shaking, Gamma = A omega^2 / g"),
-    Param("t_prep", float, "s", "(0, 1e5]", "in-tube shaking after the ramp"),
-    Param("t_collapse", float, "s", "(0, 1e5]", "free-standing vibration after the ramp (a collapse's record)"),
-    Param("t_settle", float, "s", "[0, 1e5]", "settling after the last wave of the pour"),
-    Param("t_rest", float, "s", "[0, 1e5]", "rest after the shaking, before the restart is written"),
-    Param("ramp_periods", int, "periods", "[1, 1000]", "linear amplitude ramp at the start of every vibration"),
-    Param("stop_fraction", float, "", "[0, 1)", "a collapse stops once h/h0 falls below this (0: never early)"),
-    Param("chunk_periods", int, "periods", "[1, 1000]", "how often a collapse checks its stop rule; the runs that "
-          "a preparation's first shaking is split into"),
-    Param("plate_half_width", float, "m", "(0, 10]", "half width of the vibrating plate (>= tube_diameter)"),
-    Param("dt_fraction", float, "", "(0, 0.3]", "time step: at most this fraction of a sphere's Rayleigh time"),
-    Param("phi_prep", float, "", "[0, 0.6]", "> 0: pour the bodies that fill column_height at this packing fraction"),
-    Param("height_tolerance", float, "", "[0, 0.5]", "> 0: top up until the height is within this fraction of "
-                                                     "column_height"),
-    Param("t_topup", float, "s", "(0, 1e5]", "shaking after each top-up"),
-    Param("max_topups", int, "", "[0, 20]", "at most this many top-ups"),
-    Param("prep_dump_periods", int, "periods", "[0, 1000000]", "> 0: a frame of the preparation every this many "
-                                                               "periods"),
-    Param("density", float, "kg/m^3", "(0, 100000]", "density of the rod (steel 7850)", material=True),
-    Param("youngs", float, "Pa", "(0, 1e12]", "Young's modulus (reduced from steel's 2e11 for the time step)",
-          material=True),
-    Param("poisson", float, "", "(0, 0.5)", "Poisson's ratio", material=True),
-    Param("restitution", float, "", "(0.05, 1]", "coefficient of restitution, every pair (LIGGGHTS: > 0.05)",
-          material=True),
-    Param("friction", float, "", "[0, 2]", "sliding friction coefficient, particle-particle", material=True),
-    Param("wall_friction", float, "", "[0, 2]", "sliding friction coefficient, particle-plate", material=True),
-    Param("tube_friction", float, "", "[0, 2]", "sliding friction coefficient, particle-tube", material=True),
-    Param("rolling_friction", float, "", "[0, 1]", "rolling resistance coefficient (EPSD2), every pair; 0: none",
-          material=True),
-    Param("tangential", str, "", "history|no_history", "LIGGGHTS tangential model, every pair and wall: the "
-          "Mindlin spring with its history per sphere pair, or none (viscous-Coulomb)", material=True),
-    Param("normal", str, "", "hertz|hooke/stiffness", "LIGGGHTS normal model, every pair and wall: Hertz (the "
-          "stiffnesses grow as the square root of the overlap), or linear springs of constant kn and kt", material=True),
-    Param("hooke_velocity", float, "m/s", "(0, 10]", "hooke/stiffness: kn gives the Hertz contact's peak overlap in a "
-          "head-on impact at this speed (LIGGGHTS hooke's rule)", material=True),
-    Param("kt_over_kn", float, "", "[0, 10]", "hooke/stiffness: kt / kn; 0: Hertz-Mindlin's ratio 3 (1 - nu) / (2 - nu)",
-          material=True),
-)
-PARAM = {p.name: p for p in PARAMS}
-#: Parameters set by their own arguments (--lw, --seed, --preset), not as overrides.
-POSITIONAL = ("lw", "seed", "preset")
-
-
-def parse_overrides(items) -> dict:
-    """Column overrides, parsed and checked by :data:`PARAMS`, as keyword arguments of
-    :func:`column_spec`: material keys go into ``"material"``.
-
-    ``items``: ``KEY=VALUE`` strings (``--set``) or a mapping (a campaign's ``[overrides]``,
-    a preset; a nested ``material`` table is allowed).  Raises a one-line InputError
-    naming the key, the value and the range.
-    """
-    pairs = []  # (key, value, given inside a material table)
-    typed = isinstance(items, dict)  # a mapping's values carry their type; --set's are all strings
-    if typed:
-        for key, value in items.items():
-            if key == "material" and isinstance(value, Material):
-                value = asdict(value)
-            if key == "material" and isinstance(value, dict):
-                pairs += [(k, v, True) for k, v in value.items()]
-            else:
-                pairs.append((key, value, False))
-    else:
-        for item in items or []:
-            if "=" not in item:
-                raise InputError(f"--set takes KEY=VALUE, got {item!r}")
-            key, value = (part.strip() for part in item.split("=", 1))
-            pairs.append((key, value, False))
-    out: dict = {}
-    for key, value, in_material in pairs:
-        p = PARAM.get(key)
-        if p is None or key in POSITIONAL:
-            if p is not None:
-                raise InputError(f"{key} is not an override: set it with --{key} (or the campaign's own key)")
-            near = difflib.get_close_matches(str(key), list(PARAM), n=1)
-            raise InputError(f"unknown column parameter {key!r}" + (f" (did you mean {near[0]}?)" if near else "")
-                             + "; `dem column params` lists them")
-        if in_material and not p.material:
-            raise InputError(f"{key} is not a material parameter (set it outside the material table)")
-        if typed and p.kind is not str and isinstance(value, str):  # TOML has numbers: "30" is a slip
-            sep = " " if p.phrase.startswith("in ") else ": "
-            raise InputError(f"{key} must be {'an integer' if p.kind is int else 'a number'}{sep}{p.phrase}, "
-                             f"got the string {value!r} (write it without quotes)")
-        if p.material:
-            out.setdefault("material", {})[key] = p.parse(value)
-        else:
-            out[key] = p.parse(value)
-    return out
-
-
-#: Parameters a collapse may set apart from its preparation, so that a hypothesis is tested on the
-#: same prepared packing (docs/dem-validity.md, part II): the vibration frequency and the contact
-#: law's coefficients, and a larger plate (for a pile that spreads further than the preparation's plate).
-#: Not those that fix the particles, the time step or the prepared overlaps.
-COLLAPSE_SETTABLE = ("f", "friction", "wall_friction", "tube_friction", "restitution", "rolling_friction",
+# ------------------------------------------------------------ a collapse's own settings
+#: A collapse's own settings, its **collapse set**: parameters that a collapse may set apart from its
+#: preparation, so that a hypothesis is tested on the same prepared packing (docs/dem-validity.md,
+#: part II): the vibration frequency, the contact law's coefficients, and a larger plate (for a pile
+#: that spreads further than the preparation's plate); not those that fix the particles, the time
+#: step or the prepared overlaps.  The code calls them ``collapse_set`` throughout (a flat, sorted
+#: dict, ``{"f": 15.0, "tangential": "no_history"}``); the users' spellings map to it here:
+#:
+#: * a campaign spec's TOML table ``[collapse_overrides]`` (:class:`dem.campaign.spec.CampaignSpec`);
+#: * the command line's ``dem column collapse --collapse-set KEY=VALUE`` (repeated);
+#: * the records: a collapse's ``params.json`` key ``set`` (it names the run), ``timing.json`` and
+#:   ``result.json`` key ``collapse_set``.
+COLLAPSE_SET_KEYS = ("f", "friction", "wall_friction", "tube_friction", "restitution", "rolling_friction",
                      "tangential", "normal", "hooke_velocity", "kt_over_kn", "plate_half_width")
 
 
-def collapse_overrides(items) -> dict:
-    """A collapse's own settings (``--collapse-set``, a campaign's ``[collapse_overrides]``),
-    checked by :data:`PARAMS`, flat and sorted: ``{"f": 15.0, "tangential": "no_history"}``.
-    A parameter outside :data:`COLLAPSE_SETTABLE` is a one-line InputError."""
+def check_collapse_set(items) -> dict:
+    """A collapse set (``KEY=VALUE`` strings or a mapping; see :data:`COLLAPSE_SET_KEYS`), checked by
+    :data:`~.params.PARAMS`, flat and sorted: ``{"f": 15.0, "tangential": "no_history"}``.  A
+    parameter outside :data:`COLLAPSE_SET_KEYS` is a one-line InputError."""
     parsed = parse_overrides(items)
     flat = {**parsed.pop("material", {}), **parsed}
     for key in flat:
-        if key not in COLLAPSE_SETTABLE:
+        if key not in COLLAPSE_SET_KEYS:
             raise InputError(f"{key} cannot differ between a preparation and its collapse (it fixes the particles, "
-                             f"the time step or the packing); a collapse may set {', '.join(COLLAPSE_SETTABLE)}")
+                             f"the time step or the packing); a collapse may set {', '.join(COLLAPSE_SET_KEYS)}")
     return {k: float(v) if isinstance(v, (int, float)) else v for k, v in sorted(flat.items())}
 
 
-def with_collapse_overrides(spec: ColumnSpec, items) -> ColumnSpec:
-    """``spec`` (a preparation's) with a collapse's own settings (:func:`collapse_overrides`)."""
-    flat = collapse_overrides(items)
+def with_collapse_set(spec: ColumnSpec, items) -> ColumnSpec:
+    """``spec`` (a preparation's) with a collapse set applied (:func:`check_collapse_set`)."""
+    flat = check_collapse_set(items)
     if not flat:
         return spec
     material = {k: v for k, v in flat.items() if PARAM[k].material}
@@ -449,7 +229,8 @@ def with_collapse_overrides(spec: ColumnSpec, items) -> ColumnSpec:
 
 
 def check_gamma(gamma) -> float:
-    """A collapse's Gamma (peak plate acceleration over g) as a float in GAMMA_RANGE, or an InputError."""
+    """A collapse's Gamma (peak plate acceleration over g) as a float in :data:`~.params.GAMMA_RANGE`,
+    or an InputError."""
     lo, hi = GAMMA_RANGE
     if not (isinstance(gamma, (int, float)) and not isinstance(gamma, bool) and math.isfinite(gamma)
             and lo < gamma <= hi):
@@ -472,12 +253,12 @@ def check_same_column(prep: ColumnSpec, collapse: ColumnSpec, collapse_set: dict
         d = spec.normalised()
         return {**{k: v for k, v in d.items() if k != "material"}, **d["material"]}
 
-    want, got = flat(with_collapse_overrides(prep, collapse_set)), flat(collapse)
+    want, got = flat(with_collapse_set(prep, collapse_set)), flat(collapse)
     diff = sorted(k for k in set(want) | set(got) if k != "t_collapse" and want.get(k) != got.get(k))
     if diff:
         shown = ", ".join(f"{k} ({got.get(k)!r}, the preparation's {want.get(k)!r})" for k in diff)
         raise InputError(f"the collapse's column spec must be its preparation's, but differs in {shown}; give a "
-                         f"collapse's own settings as collapse_set ({', '.join(COLLAPSE_SETTABLE)})")
+                         f"collapse's own settings as collapse_set ({', '.join(COLLAPSE_SET_KEYS)})")
 
 
 def check_plate(prep: ColumnSpec, collapse: ColumnSpec) -> None:
@@ -487,7 +268,7 @@ def check_plate(prep: ColumnSpec, collapse: ColumnSpec) -> None:
                          f"(the domain only grows), got {collapse.plate_half_width:g}")
 
 
-def normal_shape(shape: dict | None) -> dict:
+def normalised_shape_spec(shape: dict | None) -> dict:
     """A particle family as stored in a ColumnSpec: {} for the u (so that u-runs keep their
     names), else :func:`dem.geometry.shape_spec`'s dict with numbers as floats (vertices as
     lists of floats)."""
@@ -540,21 +321,6 @@ def shape_label(spec: dict) -> str:
     return kind
 
 
-def parameter_table() -> str:
-    """:data:`PARAMS` as a Markdown table, with the presets' values (docs/dem.md)."""
-    specs = {name: column_spec(0.4, 1, name) for name in PRESETS}
-    head = "| parameter | type | unit | allowed | " + " | ".join(f"`{n}`" for n in PRESETS) + " | meaning |"
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for p in PARAMS:
-        cells = []
-        for spec in specs.values():
-            v = getattr(spec.material if p.material else spec, p.name)
-            cells.append("—" if p.name == "lw" else f"{v:g}" if p.kind is not str else v)
-        lines.append(f"| `{p.name}` | {p.kind.__name__} | {p.unit or '—'} | {p.range.replace('|', ', ')} | "
-                     + " | ".join(cells) + f" | {p.meaning} |")
-    return "\n".join(lines) + "\n"
-
-
 def column_spec(lw: float, seed: int = 1, preset: str = "quick", shape: dict | None = None,
                 **overrides) -> ColumnSpec:
     """A validated :class:`ColumnSpec` from a preset and overrides (checked by :data:`PARAMS`;
@@ -564,7 +330,7 @@ def column_spec(lw: float, seed: int = 1, preset: str = "quick", shape: dict | N
     base, over = parse_overrides(PRESETS[preset]), parse_overrides(overrides)
     material = {**base.pop("material", {}), **over.pop("material", {})}  # overrides refine the preset's material
     spec = ColumnSpec(lw=PARAM["lw"].parse(lw), seed=PARAM["seed"].parse(seed), preset=preset,
-                      **{**base, **over}, material=Material(**material), shape_spec=normal_shape(shape))
+                      **{**base, **over}, material=Material(**material), shape_spec=normalised_shape_spec(shape))
     spec.validate()
     return spec
 
