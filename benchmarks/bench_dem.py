@@ -37,11 +37,12 @@ def loop_rate(log: Path) -> tuple[float, int, int]:
     return atoms * steps / t, atoms, steps
 
 
-def liggghts_outside_loops(stage, run) -> tuple[float, str]:
+def liggghts_outside_loops(stage, run, written, exe) -> tuple[float, str]:
     """(wall s of the LIGGGHTS process minus the time in its run loops, its log) of a stage whose
-    input is written: everything LIGGGHTS does between runs (set-ups, restarts written)."""
+    input is written (``written``, run by the binary ``exe``): everything LIGGGHTS does between runs
+    (set-ups, restarts written)."""
     t = time.perf_counter()
-    stage.execute(run)
+    stage.execute(run, written, exe)
     wall = time.perf_counter() - t
     log = (run.path / "log.liggghts").read_text()
     return wall - sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", log)), log
@@ -51,19 +52,17 @@ def bench_prep_checkpoints(root: Path) -> None:
     """Item 5."""
     import dataclasses
 
-    from dem.liggghts import column
+    from dem.liggghts.preparation import Preparation
     from dem.liggghts.specs import column_spec
     from dem.liggghts.runner import resolve_binary
 
     spec = column_spec(0.4, seed=5, preset="quick", t_prep=1.0)  # 40 periods of shaking, with the ramp
     out = {}
     for periods, every in ((1000, 0.0), (1, 1 / 30)):
-        stage = column.Preparation(dataclasses.replace(spec, chunk_periods=periods), root / f"chunks{periods}",
-                                   checkpoint_every=every)
+        stage = Preparation(dataclasses.replace(spec, chunk_periods=periods), root / f"chunks{periods}",
+                            checkpoint_every=every)
         run = stage.run_dir()
-        stage.exe = resolve_binary()
-        stage.write_input(run)
-        outside, log = liggghts_outside_loops(stage, run)
+        outside, log = liggghts_outside_loops(stage, run, stage.write_input(run), resolve_binary())
         runs = len(re.findall(r"Loop time of", log))
         out[periods] = (outside, runs, len(re.findall(r"^DEM_CHECKPOINT", log, flags=re.M)),
                         max((p.stat().st_size for p in run.path.glob("checkpoint.*.restart")), default=0),
@@ -93,36 +92,38 @@ def main() -> None:
 def bench_collapse_items(root: Path, items: set) -> None:
     """Items 1-4 (they share one quick preparation and collapse)."""
     from dem import io
-    from dem.liggghts import column
+    from dem.liggghts.collapse import Collapse, collapse
     from dem.liggghts.deck import render
+    from dem.liggghts.preparation import prepare
+    from dem.liggghts.stage import deck_context, prime_seed
     from dem.liggghts.specs import column_spec
     from dem.liggghts.runner import execute
     from postprocess.vtk import read_frame
 
     spec = column_spec(0.4, seed=5, preset="quick", t_prep=0.1, t_collapse=0.3)
     t0 = time.perf_counter()
-    prep = column.prepare(spec, root)
-    res = column.collapse(prep["run_dir"], spec, 2.5)
+    prep = prepare(spec, root)
+    res = collapse(prep.run_dir, spec, 2.5)
     t2 = time.perf_counter()
-    ours, atoms, steps = loop_rate(Path(res["run_dir"]) / "log.liggghts")
+    ours, atoms, steps = loop_rate(Path(res.run_dir) / "log.liggghts")
 
     # the reference bed, same sphere count, same settings
     ref_dir = root / "reference"
     ref_dir.mkdir()
-    ctx = column._context(spec, "reference")
-    ctx["seeds"] = ctx["seeds"] + [column.prime_seed(7)]
+    ctx = deck_context(spec, "reference")
+    ctx["seeds"] = ctx["seeds"] + [prime_seed(7)]
     L = math.sqrt(atoms / 3.0) * spec.D * 1.2  # about three layers
     ctx.update({"restart": None, "box": {"xlo": 0.0, "xhi": L, "ylo": 0.0, "yhi": L, "zlo": -0.001, "zhi": 0.03},
                 "n_spheres": atoms, "diameter": spec.D, "settle_steps": 30000, "steps": steps, "dump_out": None})
     io.write_text(ref_dir / "bed.in", render("reference_bed.lmp.j2", ctx))
     execute(ref_dir, "bed.in")
     ref, ref_atoms, _ = loop_rate(ref_dir / "log.liggghts")
-    print(f"collapse deck: {ours / 1e6:.2f} M sphere-steps/s ({atoms} spheres in {atoms // prep['spheres_per_body']} "
+    print(f"collapse deck: {ours / 1e6:.2f} M sphere-steps/s ({atoms} spheres in {atoms // prep.spheres_per_body} "
           f"clumps); settled bed of {ref_atoms} free spheres: {ref / 1e6:.2f} M; ratio {ours / ref:.0%} (goal >= 80%)")
 
     # overhead: everything but the LIGGGHTS processes
     lig = 0.0
-    for d in (Path(prep["run_dir"]), Path(res["run_dir"])):
+    for d in (Path(prep.run_dir), Path(res.run_dir)):
         text = (d / "log.liggghts").read_text()
         lig += sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", text))
     wall = t2 - t0
@@ -153,14 +154,13 @@ def bench_collapse_items(root: Path, items: set) -> None:
     per_period = dataclasses.replace(spec, chunk_periods=1)  # a checkpoint can follow every period
     timed = {}
     for every in (0.0, 1 / 30):  # the one run name: each in its own copy of the prepared column
-        copy = root / f"every{every:.3f}" / Path(prep["run_dir"]).name
-        shutil.copytree(prep["run_dir"], copy, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
-        stage = column.Collapse(copy, per_period, 2.0, t_collapse=1.0, checkpoint_every=every)
+        copy = root / f"every{every:.3f}" / Path(prep.run_dir).name
+        shutil.copytree(prep.run_dir, copy, ignore=shutil.ignore_patterns("collapse-*", "run.lock"))
+        stage = Collapse(copy, per_period, 2.0, t_collapse=1.0, checkpoint_every=every)
         run = stage.run_dir()
-        stage.exe = resolve_binary()
-        stage.write_input(run)
+        written, exe = stage.write_input(run), resolve_binary()
         t = time.perf_counter()
-        stage.execute(run)
+        stage.execute(run, written, exe)
         wall = time.perf_counter() - t
         log = (run.path / "log.liggghts").read_text()
         loops = sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", log))

@@ -27,7 +27,8 @@ def loop_seconds(log: Path) -> float:
 
 
 def main(argv=None) -> None:
-    from dem.liggghts import column
+    from dem.liggghts.collapse import collapse
+    from dem.liggghts.preparation import prepare
     from dem.liggghts.specs import column_spec
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -39,9 +40,9 @@ def main(argv=None) -> None:
     spec = column_spec(0.4, seed=1, preset="quick", dt_fraction=0.2, tube_diameter=0.044, column_height=0.03,
                        plate_half_width=0.15, t_prep=0.2, phi_prep=0.195)
     t0 = time.perf_counter()
-    prep = column.prepare(spec, args.root)
-    print(f"column: {prep['bodies']} bodies, {prep['bodies'] * prep['spheres_per_body']} spheres, "
-          f"prepared in {time.perf_counter() - t0:.0f} s here ({prep['wall_seconds']:.0f} s when made)")
+    prep = prepare(spec, args.root)
+    print(f"column: {prep.bodies} bodies, {prep.bodies * prep.spheres_per_body} spheres, "
+          f"prepared in {time.perf_counter() - t0:.0f} s here ({prep.wall_seconds:.0f} s when made)")
     if args.prepare_only:
         return
     walls = {1: [], 2: []}
@@ -50,15 +51,15 @@ def main(argv=None) -> None:
         for procs in (1, 2):
             # a fresh collapse directory each time: the record of the run is not reused
             t_c = args.seconds + 1e-6 * (rep * 2 + procs)  # a distinct run name per measurement
-            res = column.collapse(prep["run_dir"], spec, 2.0, t_collapse=t_c, dump_periods=1000, mpi_procs=procs)
-            d = Path(res["run_dir"])
+            res = collapse(prep.run_dir, spec, 2.0, t_collapse=t_c, dump_periods=1000, mpi_procs=procs)
+            d = Path(res.run_dir)
             walls[procs].append(loop_seconds(d / "log.liggghts"))
-            heights[procs].append(res["h0"])
+            heights[procs].append(res.h0)
             shutil.rmtree(d / "frames", ignore_errors=True)
     one, two = min(walls[1]), min(walls[2])
     sim = args.seconds + spec.ramp_periods / spec.f
     print(json.dumps({
-        "bodies": prep["bodies"], "sim_seconds": sim,
+        "bodies": prep.bodies, "sim_seconds": sim,
         "wall_1proc_s": walls[1], "wall_2proc_s": walls[2],
         "core_s_per_sim_s_1proc": one / sim, "wall_s_per_sim_s_2proc": two / sim,
         "speedup_2_over_1": one / two, "h0_1proc": heights[1][0], "h0_2proc": heights[2][0],
