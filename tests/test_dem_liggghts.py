@@ -12,6 +12,7 @@ import pytest
 from dem.errors import InputError
 from dem.liggghts.collapse import collapse
 from dem.liggghts.preparation import prepare
+from dem.liggghts.results import PreparationResult
 from dem.liggghts.specs import column_spec
 from dem.liggghts.runner import LiggghtsRunError
 from postprocess.vtk import DumpError, read_ave_time, read_frame
@@ -58,6 +59,10 @@ def test_prepare_deck_runs_and_fills_the_tube(prepared):
     assert prep.steps % prep.steps_per_period == 0
     assert "LIGGGHTS-PUBLIC 3.8.0" in prep.software["liggghts"]
     assert json.loads(Path(prep.run_dir, "params.json").read_text())["kind"] == "prepare"
+    # the typed record is result.json, key for key, in the order the stage has always written it
+    on_disk = json.loads(Path(prep.run_dir, "result.json").read_text())
+    assert list(on_disk) == list(prep.to_json()) and prep.extra == {}
+    assert PreparationResult.load(prep.run_dir) == prep
 
 
 def test_collapse_deck_runs_and_reports_the_contract_keys(collapsed, prepared):
