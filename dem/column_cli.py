@@ -76,6 +76,8 @@ def run_fit(args) -> int:
         if not (d / "timing.json").exists():
             raise InputError(f"{d}: not a collapse run directory (no timing.json)")
         try:
+            # the old record as it stands (not RunDir.result(), which refuses one whose h.csv is gone): its
+            # wall seconds and software are kept
             old = io.read_json(d / "result.json") if (d / "result.json").exists() else {}
             res = read_collapse(d).to_json()
         except (OSError, ValueError, KeyError, TypeError, LiggghtsOutputError) as exc:  # a damaged or unfinished run
