@@ -120,8 +120,8 @@ def waiting_note(running: dict) -> None:
 def run(args) -> int:
     if args.column_command == "fit":
         return run_fit(args)
-    from .liggghts.params import parameter_table, parse_overrides
-    from .liggghts.specs import column_spec
+    from .liggghts.params import parse_overrides
+    from .liggghts.specs import column_spec, parameter_table
 
     if args.column_command == "params":
         print(parameter_table(), end="")

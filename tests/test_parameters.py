@@ -10,9 +10,9 @@ import pytest
 
 from dem.cli import main
 from dem.errors import InputError
-from dem.liggghts.params import PARAMS, parameter_table, parse_overrides
+from dem.liggghts.params import PARAMS, parse_overrides
 from dem.liggghts.presets import PRESETS
-from dem.liggghts.specs import ColumnSpec, Material, column_spec
+from dem.liggghts.specs import ColumnSpec, Material, column_spec, parameter_table
 
 DOCS = Path(__file__).parent.parent / "docs" / "dem.md"
 

@@ -2,7 +2,7 @@
 
 :data:`PARAMS` is the one table that the command line (``--set``), campaign specs
 (``[overrides]``), the presets, :meth:`~.specs.ColumnSpec.validate` and docs/dem.md
-(:func:`parameter_table`) all go by.  SI units throughout (m, s, kg, Pa).
+(:func:`~.specs.parameter_table`) all go by.  SI units throughout (m, s, kg, Pa).
 """
 from __future__ import annotations
 
@@ -95,7 +95,7 @@ SEED_MAX = 250
 
 #: Every column parameter (the fields of ColumnSpec and Material), in one table: ``--set``,
 #: campaign ``[overrides]``, the presets, ColumnSpec.validate() and the table in docs/dem.md
-#: (:func:`parameter_table`) all go by it.  Ranges come from physics and from LIGGGHTS.
+#: (:func:`~.specs.parameter_table`) all go by it.  Ranges come from physics and from LIGGGHTS.
 PARAMS: tuple[Param, ...] = (
     Param("lw", float, "", f"{LW_RANGE[0]:g} or [{LW_MIN_NONZERO:g}, {LW_RANGE[1]:g}]",
           "arm length over backbone length, l/w (--lw)"),
@@ -200,20 +200,3 @@ def parse_overrides(items) -> dict:
         else:
             out[key] = p.parse(value)
     return out
-
-
-def parameter_table() -> str:
-    """:data:`PARAMS` as a Markdown table, with the presets' values (docs/dem.md)."""
-    from .specs import column_spec
-
-    specs = {name: column_spec(0.4, 1, name) for name in PRESETS}
-    head = "| parameter | type | unit | allowed | " + " | ".join(f"`{n}`" for n in PRESETS) + " | meaning |"
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for p in PARAMS:
-        cells = []
-        for spec in specs.values():
-            v = getattr(spec.material if p.material else spec, p.name)
-            cells.append("—" if p.name == "lw" else f"{v:g}" if p.kind is not str else v)
-        lines.append(f"| `{p.name}` | {p.kind.__name__} | {p.unit or '—'} | {p.range.replace('|', ', ')} | "
-                     + " | ".join(cells) + f" | {p.meaning} |")
-    return "\n".join(lines) + "\n"

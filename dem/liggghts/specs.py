@@ -335,6 +335,21 @@ def column_spec(lw: float, seed: int = 1, preset: str = "quick", shape: dict | N
     return spec
 
 
+def parameter_table() -> str:
+    """:data:`PARAMS` as a Markdown table, with the presets' values (docs/dem.md)."""
+    specs = {name: column_spec(0.4, 1, name) for name in PRESETS}
+    head = "| parameter | type | unit | allowed | " + " | ".join(f"`{n}`" for n in PRESETS) + " | meaning |"
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for p in PARAMS:
+        cells = []
+        for spec in specs.values():
+            v = getattr(spec.material if p.material else spec, p.name)
+            cells.append("—" if p.name == "lw" else f"{v:g}" if p.kind is not str else v)
+        lines.append(f"| `{p.name}` | {p.kind.__name__} | {p.unit or '—'} | {p.range.replace('|', ', ')} | "
+                     + " | ".join(cells) + f" | {p.meaning} |")
+    return "\n".join(lines) + "\n"
+
+
 def spec_of_record(record: dict) -> ColumnSpec:
     """The ColumnSpec whose :meth:`ColumnSpec.normalised` is ``record`` (a preparation's
     ``params.json`` "spec"); parameters left out of it take their defaults, as when it was made."""
