@@ -11,7 +11,8 @@ mujoco = pytest.importorskip("mujoco")
 
 from dem.errors import InputError  # noqa: E402
 from dem.geometry import make_shape, u_particle  # noqa: E402
-from dem.liggghts.protocol import PARAMS, column_spec  # noqa: E402
+from dem.liggghts.params import PARAMS  # noqa: E402
+from dem.liggghts.specs import column_spec  # noqa: E402
 from dem.mc.reference import segment_distance  # noqa: E402
 from dem.mujoco import truths  # noqa: E402
 from dem.mujoco.inertia import mass_properties  # noqa: E402

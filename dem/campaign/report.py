@@ -53,12 +53,12 @@ def finished(spec: CampaignSpec, root, kind: str) -> list[FinishedRun]:
     in the spec's task order (:func:`~dem.campaign.spec.expand`).  A run counts when its result
     record holds (:meth:`RunDir.result` with the outputs its stage needs: a preparation's restart,
     a collapse's h.csv and timing.json); the others are left out."""
-    from ..liggghts.column import Collapse, Preparation
+    from ..liggghts.results import CollapseResult, PreparationResult
 
     if kind not in KINDS:
         raise InputError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
     root = Path(root)
-    required = (Preparation if kind == "prepare" else Collapse).required
+    required = (PreparationResult if kind == "prepare" else CollapseResult).required
     out, prep_dirs = [], {}
     for run in expand(spec):
         if run.kind != kind:

@@ -8,7 +8,7 @@ overlapping capsules.  Contacts: elliptic friction cones (true static friction, 
 slide joint whose position and velocity :class:`PlateDrive` prescribes every step, so that the
 contacts see its velocity.
 
-SI units (m, s, kg).  :func:`build_model` takes a :class:`~dem.liggghts.protocol.ColumnSpec`
+SI units (m, s, kg).  :func:`build_model` takes a :class:`~dem.liggghts.specs.ColumnSpec`
 and the staples' poses, so that a run driver can build a column from a preparation's poses.
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InputError
-from ..liggghts.protocol import G, ColumnSpec, Material
+from ..liggghts.specs import G, ColumnSpec, Material
 from .inertia import MassProperties, mass_properties
 
 # ------------------------------------------------------------------ the spec's parameters

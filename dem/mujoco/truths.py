@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from ..errors import DemError
-from ..liggghts.protocol import G, ColumnSpec, column_spec
+from ..liggghts.specs import G, ColumnSpec, column_spec
 from .model import (EngineSettings, PlateDrive, Poses, StapleModel, build_model, contact_dampratio,
                     scheme_restitution, step)
 

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from dem import io
-from dem.liggghts.protocol import spec_of_record
+from dem.liggghts.specs import spec_of_record
 from dem.store import RunDir
 from postprocess.campaign_data import frame_times, mean_entanglement, template
 from postprocess.collapse import collapse_series
