@@ -54,7 +54,7 @@ def liggghts_outside_loops(stage, run, written, exe) -> tuple[float, str]:
 
 
 def bench_prep_checkpoints(root: Path, quick: bool = False) -> None:
-    """Item 5 (``quick``: 8 periods of shaking instead of 40)."""
+    """Benchmark 5 (``quick``: 8 periods of shaking instead of 40)."""
     import dataclasses
 
     from dem.liggghts.preparation import Preparation

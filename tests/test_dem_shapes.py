@@ -1,4 +1,4 @@
-"""Particle families in the DEM column and in campaign specs (issue 11, part 3)."""
+"""Particle families in the DEM column and in campaign specs."""
 import numpy as np
 import pytest
 

@@ -283,8 +283,8 @@ def test_a_report_or_comparison_that_is_refused_writes_nothing(tmp_path, capsys)
 
 
 def test_the_protocol_preset_is_item_1s_protocol():
-    """The promoted preset prepares the column exactly as part II's item 1 did (studies/fidelity2/
-    protocol.toml: the quick preset with the experiment's preparation), with item 1's 20 s records."""
+    """The promoted preset prepares the column exactly as studies/fidelity2/protocol.toml did (the
+    quick preset with the experiment's preparation), with its 20 s records."""
     from dem.campaign import CampaignSpec
 
     item1 = CampaignSpec.from_toml(Path(__file__).resolve().parent.parent / "studies/fidelity2/protocol.toml")

@@ -17,7 +17,7 @@ import fake_liggghts
 # default) that would rename every run directory fails here.
 PINNED = {
     "quick": ("prep-lw0.400-s1-2d974b67e4935e6e", "collapse-g2.000-8824c2d5cb231e5e"),
-    # renamed on purpose in session 3, when the paper preset began to prepare to the target height
+    # renamed on purpose when the paper preset began to prepare to the target height
     # (phi_prep, height_tolerance); no paper-preset store existed
     "paper": ("prep-lw0.400-s2-3eb05d9766574783", "collapse-g1.500-a04fe8af84ee99c6"),
     "overrides": ("prep-lw0.150-s3-ecf7dc6d84c842f7", "d490ed73f839a5a1"),

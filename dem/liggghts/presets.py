@@ -13,7 +13,7 @@ PRESETS: dict[str, dict] = {
     # with 0.1 within the replica spread at half the cost (docs/dem-validity.md, "Time step")
     "quick": {"dt_fraction": 0.2},
     # the quick column with the experiment's preparation: 20 s of shaking at Gamma = 2 to the target
-    # height, and 20 s records.  Part II's item 1 (docs/dem-validity.md, "The whole of item 1"): against
+    # height, and 20 s records (docs/dem-validity.md, section 3.1): against
     # quick's 0.3 s it doubles tau, brings a Gamma dependence (Delta' 4.25 [2.80, 5.70] against 1.18
     # [-1.21, 3.79]) and sets the aspect ratio to the experiment's; it costs ~1,200 core-s per preparation
     "protocol": {
@@ -37,7 +37,7 @@ PRESETS: dict[str, dict] = {
         "t_settle": 0.3,
         "plate_half_width": 0.15,
         # the experiment's h0 is the height of the *prepared* column: pour the number of bodies that fills it
-        # at the phi_f measured after 20 s, then top up to within 5 % (docs/dem-validity.md, part II)
+        # at the phi_f measured after 20 s, then top up to within 5 % (docs/dem-validity.md, section 3.1)
         "phi_prep": 0.195,
         "height_tolerance": 0.05,
     },

@@ -77,7 +77,7 @@ class ColumnSpec:
     #: "vertices": [[0, 4.76], [0, 0], [14, 0], [14, 4.76]]} (vertices in D; lw then does not apply)
     shape_spec: dict = field(default_factory=dict)
     dt_fraction: float = 0.2  # of the Rayleigh time (the quick preset's; the paper preset's is 0.1)
-    # preparation to the target height (docs/dem-validity.md, part II): phi_prep > 0 pours the number of
+    # preparation to the target height (docs/dem-validity.md, section 3.1): phi_prep > 0 pours the number of
     # bodies that fills column_height at this packing fraction (instead of pouring to column_height, which
     # the shaking then compacts); height_tolerance > 0 then tops up (pour to the target, shake t_topup s)
     # until the prepared height is within this fraction of column_height, at most max_topups times
@@ -189,7 +189,7 @@ ADDED_LATER = {"section_thickness": 1.0, "section_width": 1.0, "material.rolling
 # ------------------------------------------------------------ a collapse's own settings
 #: A collapse's own settings, its **collapse set**: parameters that a collapse may set apart from its
 #: preparation, so that a hypothesis is tested on the same prepared packing (docs/dem-validity.md,
-#: part II): the vibration frequency, the contact law's coefficients, and a larger plate (for a pile
+#: section 3): the vibration frequency, the contact law's coefficients, and a larger plate (for a pile
 #: that spreads further than the preparation's plate); not those that fix the particles, the time
 #: step or the prepared overlaps.  The code calls them ``collapse_set`` throughout (a flat, sorted
 #: dict, ``{"f": 15.0, "tangential": "no_history"}``); the users' spellings map to it here:
