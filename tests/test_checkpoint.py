@@ -84,8 +84,10 @@ def test_the_chunk_loop_checkpoints_every_second_and_never_at_its_end(n_chunks):
     chunk = 5 * spec.steps_per_period
     plan = checkpoint_plan(spec, n_chunks * chunk, 1.0, 1000)
     assert plan.chunk_steps == chunk and plan.tail_steps == 0
-    assert plan.chunks_per_round == 6 and plan.rounds * plan.chunks_per_round + plan.last_chunks == n_chunks
-    assert 1 <= plan.last_chunks <= 6 and plan.start == plan.older == 1000
+    # rounds of 6 chunks end in a checkpoint; the last round (1-6 chunks) does not: the run's end is no checkpoint
+    expected = {1: (0, 1), 2: (0, 2), 6: (0, 6), 7: (1, 1), 12: (1, 6), 13: (2, 1), 100: (16, 4)}[n_chunks]
+    assert plan.chunks_per_round == 6 and (plan.rounds, plan.last_chunks) == expected
+    assert plan.start == plan.older == 1000
     assert checkpoint_plan(spec, n_chunks * chunk, 0, 0).rounds == 0
     plain = plan.without_checkpoints()
     assert (plain.rounds, plain.chunks_per_round, plain.last_chunks) == (0, 0, n_chunks)
