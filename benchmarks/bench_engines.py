@@ -7,6 +7,11 @@ core-seconds per simulated second (process CPU time, one thread) and the mean nu
 
     python benchmarks/bench_engines.py            # N = 220, 0.5 s simulated, noslip 0 and 3
     python benchmarks/bench_engines.py --quick    # N = 40, a few seconds
+    python benchmarks/bench_engines.py --no-liggghts   # MuJoCo alone
+
+In the same run, LIGGGHTS on the quick column (the same l/w, ~220 clumps: a 0.1 s preparation,
+then a collapse at Gamma = 2 whose run loops are timed): its core-seconds per simulated second,
+and the ratio of the two engines.
 """
 from __future__ import annotations
 
@@ -79,6 +84,7 @@ def main(argv=None) -> int:
     parser.add_argument("--iterations", type=int, default=EngineSettings().iterations,
                         help=f"PGS iterations (default {EngineSettings().iterations})")
     parser.add_argument("--json", action="store_true", help="print the windows as JSON")
+    parser.add_argument("--no-liggghts", action="store_true", help="time MuJoCo alone")
     args = parser.parse_args(argv)
     n = args.n if args.n is not None else (40 if args.quick else 220)
     t_total = args.time if args.time is not None else (0.03 if args.quick else 0.5)
@@ -103,9 +109,37 @@ def main(argv=None) -> int:
             for w in rows:
                 print(f"  {w.t_end:9.3f}  {w.contacts_mean:8.0f}  {w.steps_per_s:14.0f}  {w.steps_per_core_s:12.0f}  "
                       f"{w.core_s_per_sim_s(dt):16.1f}")
+    if not args.no_liggghts:
+        lig = liggghts_cost(args.quick)
+        report["liggghts"] = lig
+        mj = report[f"noslip{noslips[-1]}"][-1]["core_s_per_sim_s"]  # the piled column's last window
+        if not args.json:
+            print(f"LIGGGHTS, the quick column ({lig['bodies']} clumps, Gamma = 2): "
+                  f"{lig['core_s_per_sim_s']:.1f} core-s per simulated s; MuJoCo (noslip {noslips[-1]}, last window) / "
+                  f"LIGGGHTS = {mj / lig['core_s_per_sim_s']:.2f}")
     if args.json:
         print(json.dumps(report, indent=2))
     return 0
+
+
+def liggghts_cost(quick: bool) -> dict:
+    """LIGGGHTS's cost on the quick column: core-s of its run loops per simulated second of a collapse
+    at Gamma = 2 (quick: a column of a few dozen clumps and 0.05 s)."""
+    import re
+    import tempfile
+
+    from dem.liggghts.collapse import collapse
+    from dem.liggghts.preparation import prepare
+    from dem.liggghts.specs import column_spec
+
+    small = {"column_height": 0.006, "tube_diameter": 0.018, "plate_half_width": 0.04} if quick else {}
+    spec = column_spec(0.4, seed=1, preset="quick", t_prep=0.1, t_collapse=0.05 if quick else 0.5, **small)
+    root = Path(tempfile.mkdtemp(prefix="bench-engines-"))
+    prep = prepare(spec, root)
+    res = collapse(prep.run_dir, spec, 2.0)
+    loops = sum(float(x) for x in re.findall(r"Loop time of ([\d.eE+-]+)", (Path(res.run_dir) / "log.liggghts").read_text()))
+    return {"bodies": prep.bodies, "sim_seconds": res.sim_seconds, "loop_seconds": loops,
+            "core_s_per_sim_s": loops / res.sim_seconds, "run_dir": str(res.run_dir)}
 
 
 if __name__ == "__main__":

@@ -62,3 +62,11 @@ def test_bad_benchmark_arguments_are_one_line_errors(script, args):
                           timeout=120)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.strip().splitlines()[-1].startswith(f"{script}: error:")
+
+
+@pytest.mark.slow
+@pytest.mark.liggghts
+def test_bench_engines_quick():
+    pytest.importorskip("mujoco")  # the optional engine: CI installs it
+    out = run_quick("bench_engines.py")
+    assert "core-s per sim s" in out and "MuJoCo (noslip 3, last window) / LIGGGHTS =" in out, out
