@@ -32,7 +32,7 @@ from dem.errors import InputError
 from postprocess.campaign_data import preparation_table, tidy_table
 from postprocess.figures import collapse_figure, pyplot, save_png
 from postprocess.fits import power_law
-from postprocess.reports import delta_maximum, fill_deltas, read_mc_table, shape_table
+from postprocess.reports import delta_maximum, fill_deltas, for_writing, read_mc_table, shape_table
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
@@ -66,7 +66,7 @@ def collect(root: Path) -> tuple[pd.DataFrame, pd.DataFrame, float]:
         colls += [c] if len(c) else []
     prep = pd.concat(preps, ignore_index=True) if preps else pd.DataFrame()
     coll = pd.concat(colls, ignore_index=True) if colls else pd.DataFrame()
-    for t in (prep, coll):
+    for t in (prep, coll):  # the layer names runs relative to the store; make sure of it before writing
         if len(t) and "run_dir" in t:
             t["run_dir"] = relative(t.run_dir, root)
     return prep, coll, f or 30.0
@@ -236,11 +236,11 @@ def main(argv=None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         prep, coll, f = collect(root)
         if len(prep):
-            io.write_csv(out / "preparations.csv", prep)
+            io.write_csv(out / "preparations.csv", for_writing(prep))
         if coll.empty:
             print(f"{len(prep)} preparations, no finished collapse yet: {out}/preparations.csv")
             return 0
-        io.write_csv(out / "collapses.csv", coll)
+        io.write_csv(out / "collapses.csv", for_writing(coll))
         fills = fill_deltas(coll, f)
         io.write_csv(out / "fills.csv", fills)
         delta = delta_table(coll, prep, f, mc)
@@ -251,7 +251,7 @@ def main(argv=None) -> int:
         n_fills = int(coll.groupby("lw").replica.nunique().max())
         at04 = coll[np.isclose(coll.lw, 0.4)]
         if len(at04):
-            collapse_figure(sorted(root / d for d in at04.run_dir), out / "fig3b_lw0.4.png",
+            collapse_figure(sorted(Path(d) for d in at04.run_path), out / "fig3b_lw0.4.png",
                             title=f"Fig. 3b: l/w = 0.4, {at04.replica.nunique()} fills",
                             note=SERIES)
         fig4a(coll, delta, f, n_fills, out / "fig4a.png")
