@@ -20,6 +20,7 @@ import pandas as pd
 
 from . import checks, io, theory
 from .errors import InputError
+from .store import param_hash
 from .geometry import LW_MIN_NONZERO, LW_RANGE, family_shape, lw_allowed
 
 #: Most l/w values a sweep may have (a campaign spec's ranges have the same limit).
@@ -142,11 +143,22 @@ def pack_params(lw, replica, spec):
 
 
 def load_if_valid(path: Path, params: dict):
+    """The point recorded at ``path`` when it was made with ``params``, else None.
+
+    A sweep's points keep their own store beside the DEM's run directories (:class:`dem.store.RunDir`),
+    on purpose: a point takes seconds, is fixed by its seed, is computed by one process pool of one
+    driver and is one atomically written JSON record, so the run directory's lock, heartbeat, attempt
+    history and output checks (made for hours-long LIGGGHTS runs that several drivers or SLURM jobs
+    may own) would be bookkeeping for nothing.  What the two share is the identity rule: parameters
+    are compared as :func:`dem.store.param_hash` normalises them (1 and 1.0 are the same value)."""
     try:
         record = io.read_json(path)
     except (OSError, ValueError):
         return None
-    return record if record.get("params") == params else None
+    recorded = record.get("params") if isinstance(record, dict) else None
+    if not isinstance(recorded, dict):
+        return None
+    return record if param_hash(recorded) == param_hash(params) else None
 
 
 # ----------------------------------------------------------------- driver

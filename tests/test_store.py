@@ -111,3 +111,19 @@ def test_runs_rendered_from_an_override_get_their_own_directory_and_record(tmp_p
     # and each is found again by its own identity
     again = collapse(prep.run_dir, spec, 2.0, binary=exe, template_dir=str(tpl))
     assert again.run_dir == other.run_dir
+
+
+def test_a_sweep_point_is_reused_when_its_parameters_differ_only_in_type(tmp_path):
+    """The Monte Carlo sweep's points and the run directories share one identity rule (param_hash):
+    1 and 1.0 are the same parameter; another value, or a record without parameters, is not reused."""
+    from dem import io
+    from dem.sweep import load_if_valid
+
+    path = tmp_path / "ev.json"
+    io.write_json(path, {"params": {"lw": 0.4, "samples": 1000, "seed": 1}, "v_e": 400.0})
+    assert load_if_valid(path, {"lw": 0.4, "samples": 1000.0, "seed": 1})["v_e"] == 400.0
+    assert load_if_valid(path, {"lw": 0.4, "samples": 1001, "seed": 1}) is None
+    io.write_json(path, {"v_e": 400.0})
+    assert load_if_valid(path, {"lw": 0.4}) is None
+    path.write_text("[1, 2]")
+    assert load_if_valid(path, {"lw": 0.4}) is None
