@@ -32,7 +32,7 @@ def add_parser(sub) -> None:
     cmp_.add_argument("specs", nargs="+", help="campaign specs (TOML), each with its own store or runs/<name>")
     cmp_.add_argument("--out", required=True, help="output directory")
     pack = cs.add_parser("pack", help="pack a store's runs of some campaigns for another machine (no frames, "
-                                      "newest checkpoint of unfinished runs)")
+                                      "two newest checkpoints of unfinished runs)")
     pack.add_argument("specs", nargs="+", help="campaign specs (TOML) whose runs are packed")
     pack.add_argument("--root", required=True, help="the run store")
     pack.add_argument("--out", required=True, help="archive to write (.tar.gz)")

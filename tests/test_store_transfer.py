@@ -1,5 +1,5 @@
 """A store packed on one machine resumes on another: finished runs stay finished (nothing is rerun),
-an unfinished run keeps its newest checkpoint only, the machine's own records stay behind, and
+an unfinished run keeps its two newest checkpoints (as its decks do), the machine's own records stay behind, and
 unpacking never overwrites a run that is there (the stand-in binary; real Dask)."""
 import json
 import subprocess
@@ -35,14 +35,16 @@ def test_a_packed_store_resumes_elsewhere_without_rerunning_anything(tmp_path):
     spec = CampaignSpec.from_toml(spec_path)
     runs = campaign_status(spec, root)
     assert runs and all(r["state"] == "done" for r in runs)
-    # an unfinished run: two checkpoints, a lock and a running record of this machine
+    # an unfinished run: three checkpoints, a lock and a running record of this machine
     some = next(r for r in runs if r["kind"] == "collapse")
     unfinished = root / "prep-extra"
     unfinished.mkdir()
-    for name, text in (("checkpoint.100.restart", "old"), ("checkpoint.2000.restart", "new"), ("run.lock", ""),
+    for name, text in (("checkpoint.100.restart", "old"), ("checkpoint.900.restart", "older"),
+                       ("checkpoint.2000.restart", "new"), ("run.lock", ""),
                        ("running.json", json.dumps({"host": "here", "pid": 1})), ("params.json", "{}")):
         (unfinished / name).write_text(text)
-    assert [p.name for p in run_files(unfinished)] == ["checkpoint.2000.restart", "params.json"]
+    assert [p.name for p in run_files(unfinished)] == ["checkpoint.2000.restart", "checkpoint.900.restart",
+                                                       "params.json"]
     assert not any(p.name.startswith("checkpoint.") for p in run_files(root / some["run_dir"]))
 
     out = tmp_path / "packed" / "store.tar.gz"

@@ -3,8 +3,8 @@
 A packed store holds, for every run directory of the given campaigns that exists, its records and
 outputs without the frame series (``frames/``, ``prep_frames/``, unless asked for) and without what
 belongs to the machine that ran it (``run.lock``, ``running.json``).  A finished run keeps no
-checkpoints (its outputs are final); an unfinished one keeps its newest checkpoint only, from which
-the next ``campaign run`` resumes.  Unpacking never overwrites a run directory that exists: runs
+checkpoints (its outputs are final); an unfinished one keeps its two newest, as its decks do (a resume
+that fails on the newest takes the one before), from which the next ``campaign run`` resumes.  Unpacking never overwrites a run directory that exists: runs
 already in the store are left as they are and reported.
 """
 from __future__ import annotations
@@ -53,14 +53,14 @@ def run_files(run_dir: Path, frames: bool = False) -> list[Path]:
     """The files of one run directory that a packed store holds (its sub-runs excluded)."""
     finished = (run_dir / RESULT).is_file()
     checkpoints = sorted(run_dir.glob("checkpoint.*.restart"), key=_checkpoint_step)
-    keep_checkpoint = None if finished or not checkpoints else checkpoints[-1]
+    kept = set() if finished else set(checkpoints[-2:])
     out = []
     for p in sorted(run_dir.iterdir()):
         if p.is_dir():
             if p.name in FRAME_DIRS and frames:
                 out.extend(q for q in sorted(p.rglob("*")) if q.is_file())
             continue  # sub-runs are packed as runs of their own
-        if p.name in MACHINE_FILES or (p in checkpoints and p != keep_checkpoint):
+        if p.name in MACHINE_FILES or (p in checkpoints and p not in kept):
             continue
         out.append(p)
     return out
