@@ -158,8 +158,8 @@ def fig4a(coll: pd.DataFrame, delta: pd.DataFrame, f: float, fills: int, out: Pa
     for ax in axes:
         ax.set_xlabel(r"$1/\Gamma$")
     axes[0].legend(fontsize=7, frameon=False)
-    fig.suptitle(f"Fig. 4a: {SERIES}; up to {fills} fills per l/w; open triangles: censored (lower bounds); "
-                 "lines: the fit through the origin", fontsize=7)
+    fig.suptitle(f"Fig. 4a: {SERIES}; up to {fills} fills per l/w\n"
+                 "open triangles: censored (lower bounds); lines: the fit through the origin", fontsize=7)
     fig.tight_layout()
     save_png(fig, out)
 
