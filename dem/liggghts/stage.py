@@ -77,6 +77,15 @@ class Stage:
         """(root, prefix, params) of the run directory."""
         raise NotImplementedError
 
+    # the engine
+    def engine_binary(self) -> str:
+        """The engine's executable, found (or a one-line BinaryNotFound): LIGGGHTS's."""
+        return resolve_binary(self.binary)
+
+    def engine_software(self, exe: str) -> dict:
+        """What the result record's ``software`` says of the engine that ran ``exe``."""
+        return {"liggghts": binary_version(exe), "mpi_procs": self.mpi_procs}
+
     # the three steps
     def write_input(self, run: RunDir) -> StageInput:
         raise NotImplementedError
@@ -111,7 +120,7 @@ class Stage:
         root, prefix, params = self.location()
         run = RunDir.at(root, prefix, params)
         if not run.path.is_dir():
-            resolve_binary(self.binary)
+            self.engine_binary()
         return run.ensure(params)
 
     def finished(self, run: RunDir):
@@ -144,7 +153,7 @@ class Stage:
         t0 = time.perf_counter()
         step = "resolve_binary"
         try:
-            exe = resolve_binary(self.binary)
+            exe = self.engine_binary()
             step = "write_input"
             written = self.write_input(run)
             step = "execute"
@@ -158,7 +167,7 @@ class Stage:
         earlier = run.attempts_seconds()  # the attempts before this one (interrupted, failed, ...)
         result = replace(result, run_dir=result.run_dir or str(run.path), wall_seconds=wall,
                          wall_seconds_total=None if earlier is None else earlier + wall,
-                         software={**io.provenance(), "liggghts": binary_version(exe), "mpi_procs": self.mpi_procs},
+                         software={**io.provenance(), **self.engine_software(exe)},
                          outputs=list(self.required))  # what must stand beside result.json for the run to be done
         run.write_result(result.to_json())
         self.finish(run)

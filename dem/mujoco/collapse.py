@@ -1,0 +1,249 @@
+"""A collapse in MuJoCo of a column that LIGGGHTS prepared: the stage, its run's name and its record.
+
+:class:`MujocoCollapse` has the LIGGGHTS collapse's life cycle and store (:class:`~dem.liggghts.stage.Stage`,
+:class:`~dem.store.RunDir`, inside the preparation's directory): ``write_input`` fits the staples'
+poses to the preparation's final frame (``column.vtu``, :func:`~dem.liggghts.poses.fit_poses`)
+and writes ``input.json``; ``execute`` runs ``python -m dem.mujoco RUN_DIR`` there
+(:mod:`dem.mujoco.driver`: relaxation and settling in the tube, the tube taken away, the plate
+vibrated after the LIGGGHTS collapse's ramp); ``read_results`` writes ``h.csv`` with the LIGGGHTS
+collapse's columns, fits it as the LIGGGHTS collapse does and returns a
+:class:`MujocoCollapseResult`.  The engine and its settings name the run:
+``collapse-mujoco-g{gamma}-{hash}``, hashed over the LIGGGHTS collapse's parameters plus
+``{"engine": "mujoco", "settings": ..., "t_settle": ...}``.
+"""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+from .. import io
+from ..errors import DemError, InputError
+from ..liggghts.clump import clump_spheres
+from ..liggghts.collapse import Collapse
+from ..liggghts.poses import fit_poses
+from ..liggghts.results import CollapseResult, PreparationResult
+from ..liggghts.rundirs import collapse_params
+from ..liggghts.specs import ColumnSpec, Material
+from ..liggghts.stage import StageInput
+from ..store import RunDir
+from .driver import ENGINE, IMPORT, SERIES, CollapseInput, read_engine
+from .model import PARAM_STATUS, EngineSettings, check_spec
+
+#: The outputs that must stand beside a MuJoCo collapse's result.json for it to be done.
+MUJOCO_COLLAPSE_OUTPUTS = ("h.csv", ENGINE)
+#: Settling in the tube after the import (s), and the relaxation's steps within it.
+T_SETTLE = 0.05
+RELAX_STEPS = 200
+#: Of the collapse set, the keys a MuJoCo collapse can honour (the rest are LIGGGHTS's contact law).
+MUJOCO_SET_KEYS = ("f", "friction", "wall_friction", "tube_friction", "restitution", "plate_half_width")
+
+
+class MujocoRunError(DemError):
+    """``python -m dem.mujoco`` failed, timed out, or left no engine.json."""
+
+
+@dataclass
+class MujocoCollapseResult(CollapseResult):
+    """A MuJoCo collapse: the LIGGGHTS collapse's record (its h(t) fields and fits alike) and the
+    engine's own: ``engine`` ("mujoco"), ``settings`` (EngineSettings as a dict), ``overlaps``
+    (penetrations over the capsule radius at the import, after the relaxation and after the
+    settling, :func:`dem.mujoco.driver.overlaps`), ``h0_prep`` (the preparation's mean body
+    centroid height, m), ``settle_seconds`` (s in the tube before the vibration) and
+    ``cpu_seconds`` (the engine process's)."""
+
+    required = MUJOCO_COLLAPSE_OUTPUTS
+
+    engine: str | None = None
+    settings: dict | None = None
+    overlaps: dict | None = None
+    h0_prep: float | None = None
+    settle_seconds: float | None = None
+    cpu_seconds: float | None = None
+
+
+def engine_spec(spec: ColumnSpec) -> ColumnSpec:
+    """``spec`` (a preparation's, with the collapse's own settings) as MuJoCo simulates it: the
+    parameters of LIGGGHTS's contact law and sphere chain (``default only`` in
+    :data:`~dem.mujoco.model.PARAM_STATUS`) belong to the preparation's engine and are set to their
+    defaults, which :func:`~dem.mujoco.model.check_spec` reads as the engine's own law; a flat
+    section (no capsule form) is refused."""
+    if spec.section_width != ColumnSpec(lw=spec.lw).section_width:
+        raise InputError(f"section_width = {spec.section_width!r}: a flat rod has no capsule form; the MuJoCo "
+                         "engine imports round rods only")
+    default_spec, default_material = ColumnSpec(lw=spec.lw), Material()
+    names = [n for n, (status, _) in PARAM_STATUS.items() if status == "default only"]
+    material = {n: getattr(default_material, n) for n in names if hasattr(default_material, n)}
+    column = {n: getattr(default_spec, n) for n in names if not hasattr(default_material, n)}
+    out = replace(spec, **column, material=replace(spec.material, **material))
+    check_spec(out)
+    return out
+
+
+class MujocoCollapse(Collapse):
+    """Collapse a LIGGGHTS-prepared column at ``gamma`` in MuJoCo (see the module's docstring).
+
+    ``prep_dir``, ``spec``, ``gamma``, ``t_collapse``, ``collapse_set``: as for the LIGGGHTS
+    collapse (the collapse set limited to :data:`MUJOCO_SET_KEYS`; the spec's restitution must be
+    one MuJoCo honours with static friction, <= 0.34 at the default settings); the tube is taken
+    away at once, after ``t_settle`` s in it (``relax_steps`` of relaxation first).
+    ``settings``: the engine's (:class:`EngineSettings`); ``timeout``: wall seconds for the engine
+    process (None: none).
+    """
+
+    record = MujocoCollapseResult
+
+    def __init__(self, prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None,
+                 collapse_set: dict | None = None, settings: EngineSettings | None = None,
+                 t_settle: float = T_SETTLE, relax_steps: int = RELAX_STEPS, timeout: float | None = None):
+        super().__init__(prep_dir, spec, gamma, t_collapse, collapse_set=collapse_set, checkpoint_every=0,
+                         timeout=timeout)
+        self.settings = EngineSettings() if settings is None else settings
+        self.t_settle = t_settle
+        self.relax_steps = relax_steps
+
+    @property
+    def deck(self) -> str:  # the step names of a failure record: "mujoco-collapse: execute", ...
+        return "mujoco-collapse"
+
+    def check(self) -> None:
+        super().check()
+        for key in self.collapse_set:
+            if key not in MUJOCO_SET_KEYS:
+                raise InputError(f"collapse_set: {key} is a parameter of LIGGGHTS's contact law; a MuJoCo collapse "
+                                 f"may set {', '.join(MUJOCO_SET_KEYS)}")
+        if not (isinstance(self.t_settle, (int, float)) and math.isfinite(self.t_settle) and 0 <= self.t_settle <= 10):
+            raise InputError(f"t_settle must be in [0, 10] s, got {self.t_settle!r}")
+        if isinstance(self.relax_steps, bool) or not isinstance(self.relax_steps, int) or not 0 <= self.relax_steps <= 10**6:
+            raise InputError(f"relax_steps must be an integer in [0, 1000000], got {self.relax_steps!r}")
+        self.settings.validate()
+        self.model_spec  # refuses what the engine cannot honour (the restitution's bound, ...)
+        from .model import contact_dampratio
+
+        contact_dampratio(self.model_spec.material.restitution, self.settings, self.settings.dt(self.model_spec.f))
+
+    @property
+    def model_spec(self) -> ColumnSpec:
+        """The spec the engine simulates (:func:`engine_spec` of the collapse's)."""
+        return engine_spec(self.collapse_spec)
+
+    def location(self):
+        root, _, params = super().location()
+        params = {**params, "engine": "mujoco", "settings": asdict(self.settings), "t_settle": float(self.t_settle),
+                  "relax_steps": self.relax_steps}
+        return root, f"collapse-mujoco-g{self.gamma:.3f}", params
+
+    # the engine
+    def engine_binary(self) -> str:
+        try:
+            import mujoco  # noqa: F401
+        except ImportError:
+            raise InputError("the MuJoCo engine needs the mujoco package: pip install 'dem-entangled[mujoco]'") from None
+        return sys.executable
+
+    def engine_software(self, exe: str) -> dict:
+        import mujoco
+
+        return {"mujoco": mujoco.__version__, "python": exe}
+
+    # the three steps
+    def write_input(self, run: RunDir) -> StageInput:
+        """``input.json``: the spec, the poses fitted to the preparation's column.vtu, the settings
+        and the protocol (the LIGGGHTS collapse's ramp and record length, in whole periods)."""
+        from postprocess.vtk import read_frame
+
+        spec = self.model_spec
+        for name in (IMPORT, SERIES, ENGINE, "h.csv"):  # an earlier attempt's: none may be taken for this one's
+            (run.path / name).unlink(missing_ok=True)
+        frame = read_frame(self.prep_dir / "column.vtu")
+        template = clump_spheres(self.prep_spec)[:, :3]
+        _, pos, quat, rms = fit_poses(frame.points, frame.atom_id, frame.body, template)
+        if rms.max() > 1e-3 * spec.D:
+            raise InputError(f"{self.prep_dir}: the staples' pose fit leaves {rms.max():.3g} m: "
+                             "column.vtu is not this preparation's clumps")
+        ramp = spec.ramp_periods / spec.f
+        periods = int(math.ceil(math.ceil((ramp + self.t_collapse) * spec.f - 1e-9) / spec.chunk_periods)) * spec.chunk_periods
+        tube_height = float(pos[:, 2].max()) + spec.w
+        CollapseInput(spec=spec.normalised(), positions=pos.tolist(), quaternions=quat.tolist(),
+                      settings=asdict(self.settings), gamma=float(self.gamma), ramp=ramp, periods=periods,
+                      chunk_periods=spec.chunk_periods, stop_fraction=spec.stop_fraction,
+                      t_settle=float(self.t_settle), relax_steps=self.relax_steps,
+                      tube_height=tube_height).write(run.path)
+        return StageInput("input.json", reading={"ramp": ramp, "periods": periods})
+
+    def execute(self, run: RunDir, written: StageInput, exe: str | None = None) -> None:
+        """``python -m dem.mujoco RUN_DIR`` in the run directory (its output in stdout.txt)."""
+        args = [exe or sys.executable, "-m", "dem.mujoco", str(run.path)]
+        with open(run.path / "stdout.txt", "w") as out:
+            try:
+                proc = subprocess.run(args, cwd=run.path, stdout=out, stderr=subprocess.STDOUT,
+                                      timeout=self.timeout, check=False)
+            except subprocess.TimeoutExpired:
+                raise MujocoRunError(f"{run.path}: the MuJoCo engine timed out after {self.timeout:g} s") from None
+        if proc.returncode != 0:
+            lines = (run.path / "stdout.txt").read_text(errors="replace").strip().splitlines()
+            raise MujocoRunError(f"{run.path}: the MuJoCo engine exited with code {proc.returncode}"
+                                 + (f": {lines[-1]}" if lines else ""))
+
+    def read_results(self, run: RunDir, written: StageInput) -> MujocoCollapseResult:
+        return read_mujoco_collapse(run.path, self.prep, written.reading["ramp"], written.reading["periods"])
+
+    def finish(self, run: RunDir) -> None:
+        """Nothing to remove: the engine writes no restarts."""
+
+
+def read_mujoco_collapse(run_dir, prep: PreparationResult, ramp: float, periods: int) -> MujocoCollapseResult:
+    """Read a finished MuJoCo collapse (engine.json, h_series.csv, import.json), write ``h.csv``
+    (the LIGGGHTS collapse's columns: t, h_over_h0 (period means), h_phase_over_h0, bodies; lost
+    bodies count as height 0) and fit it as the LIGGGHTS collapse is fitted."""
+    import pandas as pd
+
+    from postprocess.collapse import collapse_fit
+
+    run_dir = Path(run_dir)
+    engine = read_engine(run_dir)
+    if engine is None:
+        raise MujocoRunError(f"{run_dir}: the MuJoCo engine left no {ENGINE}: the run did not finish")
+    inp = io.read_json(run_dir / "input.json")
+    rows = pd.read_csv(run_dir / SERIES)
+    n0, h0 = int(engine["bodies"]), float(engine["h0"])
+    if not h0 > 0:
+        raise MujocoRunError(f"{run_dir}: h0 = {h0!r} m: the column is not on the plate")
+    if int(rows["bodies"].iloc[-1]) < 0.5 * n0:
+        raise MujocoRunError(f"{run_dir}: runaway pile: {n0 - int(rows['bodies'].iloc[-1])} of {n0} staples lost "
+                             "(enlarge plate_half_width if the pile spreads off the plate)")
+    vib = rows[rows["period"] >= 1]
+    series = pd.DataFrame({"t": vib["t"].to_numpy(),
+                           "h_over_h0": (vib["h_mean"] * vib["bodies"] / n0 / h0).to_numpy()})
+    series["h_phase_over_h0"] = (vib["h_phase"] * vib["bodies"] / n0 / h0).to_numpy()
+    series["bodies"] = vib["bodies"].to_numpy().astype(float)
+    io.write_csv(run_dir / "h.csv", series)
+    fit = collapse_fit(series, "phase")
+    mean_fit = collapse_fit(series, "mean")
+    spec = inp["spec"]
+    record = {
+        "lw": spec["lw"], "gamma": inp["gamma"], "f": spec["f"],
+        "collapse_set": RunDir(run_dir).params().get("set", {}), "ramp": ramp,
+        **fit,
+        "fit_mean": {k: mean_fit[k] for k in ("tau", "tau_ci", "tau_fit", "beta", "floor", "t50", "model",
+                                               "tau_censored", "series")},
+        "phi_f": prep.phi_f, "bodies": prep.bodies, "lost_bodies": n0 - int(rows["bodies"].iloc[-1]),
+        "N_mean_dem": prep.N_mean_dem, "h0": h0, "sim_seconds": engine["sim_seconds"],
+        "stopped_early": engine["periods"] < periods, "resumed_from": [], "run_dir": str(run_dir),
+        "engine": "mujoco", "settings": inp["settings"], "overlaps": io.read_json(run_dir / IMPORT),
+        "h0_prep": prep.centroid_height, "settle_seconds": engine["settle_seconds"],
+        "cpu_seconds": engine["cpu_seconds"],
+    }
+    return MujocoCollapseResult.from_json(record)
+
+
+def mujoco_collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None,
+                    collapse_set: dict | None = None, settings: EngineSettings | None = None,
+                    t_settle: float = T_SETTLE, relax_steps: int = RELAX_STEPS, timeout: float | None = None,
+                    on_wait=None) -> MujocoCollapseResult:
+    """Collapse the LIGGGHTS-prepared column in ``prep_dir`` at ``gamma`` in MuJoCo; the result record
+    (see :class:`MujocoCollapse`)."""
+    return MujocoCollapse(prep_dir, spec, gamma, t_collapse, collapse_set, settings, t_settle, relax_steps,
+                          timeout).run(on_wait=on_wait)
