@@ -37,30 +37,40 @@ def prepared_and_collapsed(tmp_path_factory):
 
     spec = tiny_spec()
     prep = prepare(spec, tmp_path_factory.mktemp("runs"))
-    t0 = time.process_time()
     res = mujoco_collapse(prep.run_dir, spec, 2.5, T_COLLAPSE, collapse_set=SET)
-    return spec, prep, res, time.process_time() - t0
+    return spec, prep, res
+
+
+@pytest.fixture(scope="module")
+def liggghts_collapsed(prepared_and_collapsed):
+    """The LIGGGHTS collapse of the same column, Gamma and record."""
+    from dem.liggghts.collapse import collapse
+
+    spec, prep, _ = prepared_and_collapsed
+    return collapse(prep.run_dir, spec, 2.5, T_COLLAPSE, dump_periods=100, collapse_set=SET)
 
 
 @pytest.mark.liggghts
 @pytest.mark.slow
-def test_a_mujoco_collapse_of_a_liggghts_column_runs_end_to_end(prepared_and_collapsed):
-    spec, prep, res, _ = prepared_and_collapsed
+def test_a_mujoco_collapse_of_a_liggghts_column_runs_end_to_end(prepared_and_collapsed, liggghts_collapsed):
+    spec, prep, res = prepared_and_collapsed
     run = Path(res.run_dir)
     assert isinstance(res, MujocoCollapseResult) and res.engine == "mujoco"
     assert res.bodies == prep.bodies and res.lost_bodies == 0
-    # h.csv has the LIGGGHTS collapse's columns, one row per period from the first period's end
+    # h.csv has the LIGGGHTS collapse's columns and times: one row per period, the same record
     h = pd.read_csv(run / "h.csv")
-    assert list(h.columns) == ["t", "h_over_h0", "h_phase_over_h0", "bodies"]
-    ramp = spec.ramp_periods / spec.f
-    periods = int(np.ceil((ramp + T_COLLAPSE) * spec.f - 1e-9))
-    assert len(h) == periods and res.sim_seconds == pytest.approx(periods / spec.f)
-    np.testing.assert_allclose(h["t"], np.arange(1, periods + 1) / spec.f, rtol=1e-12)
-    assert res.ramp == pytest.approx(ramp) and not res.stopped_early
+    h_liggghts = pd.read_csv(Path(liggghts_collapsed.run_dir) / "h.csv")
+    assert list(h.columns) == list(h_liggghts.columns) == ["t", "h_over_h0", "h_phase_over_h0", "bodies"]
+    np.testing.assert_allclose(h["t"], h_liggghts["t"], rtol=1e-9)
+    np.testing.assert_allclose(h["t"], np.arange(1, len(h) + 1) / spec.f, rtol=1e-12)
+    assert res.sim_seconds == pytest.approx(liggghts_collapsed.sim_seconds) and T_COLLAPSE < res.sim_seconds
+    assert res.ramp == pytest.approx(liggghts_collapsed.ramp) and not res.stopped_early
     assert np.all(np.isfinite(h[["h_over_h0", "h_phase_over_h0"]].to_numpy()))
-    # the import: the poses fitted to column.vtu put the staples' centres of mass where the
-    # preparation's sphere centroids are (its centroid height), within 3 %
+    # the import: the poses fitted to column.vtu put the staples' centres of mass where LIGGGHTS's
+    # bodies' are (the LIGGGHTS collapse's h0, their mean xcm height) and where the preparation's
+    # sphere centroids are (its centroid height), within 3 %
     ov = res.overlaps
+    assert ov["import"]["h"] == pytest.approx(liggghts_collapsed.h0, rel=0.03)
     assert ov["import"]["h"] == pytest.approx(prep.centroid_height, rel=0.03)
     # capsules are fuller than sphere chains: the import overlaps, the relaxation removes them
     assert ov["import"]["staple"]["contacts"] > 0 and ov["import"]["staple"]["max_over_r"] > 0.05
@@ -81,7 +91,7 @@ def test_a_mujoco_collapse_of_a_liggghts_column_runs_end_to_end(prepared_and_col
 @pytest.mark.slow
 def test_a_finished_mujoco_collapse_is_not_run_again_and_is_named_apart_from_liggghts(prepared_and_collapsed,
                                                                                      monkeypatch):
-    spec, prep, res, _ = prepared_and_collapsed
+    spec, prep, res = prepared_and_collapsed
     run = Path(res.run_dir)
     stamp = (run / ENGINE).stat().st_mtime_ns
 
@@ -108,7 +118,7 @@ def test_a_finished_mujoco_collapse_is_not_run_again_and_is_named_apart_from_lig
 @pytest.mark.liggghts
 @pytest.mark.slow
 def test_the_cost_of_the_tiny_run_is_recorded(prepared_and_collapsed):
-    spec, prep, res, parent_cpu = prepared_and_collapsed
+    spec, prep, res = prepared_and_collapsed
     simulated = res.sim_seconds + res.settle_seconds
     assert res.cpu_seconds > 0 and simulated > 0
     print(f"MuJoCo tiny collapse: {prep.bodies} staples, {res.cpu_seconds:.2f} core-s for {simulated:.3f} "
@@ -119,7 +129,7 @@ def test_the_cost_of_the_tiny_run_is_recorded(prepared_and_collapsed):
 @pytest.mark.liggghts
 @pytest.mark.slow
 def test_an_interrupted_mujoco_collapse_is_recorded_as_interrupted(prepared_and_collapsed, monkeypatch):
-    spec, prep, _, _ = prepared_and_collapsed
+    spec, prep, _ = prepared_and_collapsed
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt

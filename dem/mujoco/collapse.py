@@ -27,7 +27,7 @@ from ..liggghts.poses import fit_poses
 from ..liggghts.results import CollapseResult, PreparationResult
 from ..liggghts.rundirs import collapse_params
 from ..liggghts.specs import ColumnSpec, Material
-from ..liggghts.stage import StageInput
+from ..liggghts.stage import StageInput, period_steps
 from ..store import RunDir
 from .driver import ENGINE, IMPORT, SERIES, CollapseInput, read_engine
 from .model import PARAM_STATUS, EngineSettings, check_spec
@@ -164,7 +164,9 @@ class MujocoCollapse(Collapse):
             raise InputError(f"{self.prep_dir}: the staples' pose fit leaves {rms.max():.3g} m: "
                              "column.vtu is not this preparation's clumps")
         ramp = spec.ramp_periods / spec.f
-        periods = int(math.ceil(math.ceil((ramp + self.t_collapse) * spec.f - 1e-9) / spec.chunk_periods)) * spec.chunk_periods
+        # the LIGGGHTS collapse's record: whole periods covering the ramp and t_collapse, in whole chunks
+        chunks = math.ceil(period_steps(spec, ramp + self.t_collapse) / (spec.chunk_periods * spec.steps_per_period))
+        periods = chunks * spec.chunk_periods
         tube_height = float(pos[:, 2].max()) + spec.w
         CollapseInput(spec=spec.normalised(), positions=pos.tolist(), quaternions=quat.tolist(),
                       settings=asdict(self.settings), gamma=float(self.gamma), ramp=ramp, periods=periods,
