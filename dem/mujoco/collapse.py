@@ -25,7 +25,7 @@ from ..liggghts.clump import clump_spheres
 from ..liggghts.collapse import Collapse
 from ..liggghts.poses import fit_poses
 from ..liggghts.results import CollapseResult, PreparationResult
-from ..liggghts.rundirs import collapse_params
+from ..liggghts.runner import LiggghtsOutputError
 from ..liggghts.specs import ColumnSpec, Material
 from ..liggghts.stage import StageInput, period_steps
 from ..store import RunDir
@@ -161,7 +161,7 @@ class MujocoCollapse(Collapse):
         template = clump_spheres(self.prep_spec)[:, :3]
         _, pos, quat, rms = fit_poses(frame.points, frame.atom_id, frame.body, template)
         if rms.max() > 1e-3 * spec.D:
-            raise InputError(f"{self.prep_dir}: the staples' pose fit leaves {rms.max():.3g} m: "
+            raise LiggghtsOutputError(f"{self.prep_dir}: the staples' pose fit leaves {rms.max():.3g} m: "
                              "column.vtu is not this preparation's clumps")
         ramp = spec.ramp_periods / spec.f
         # the LIGGGHTS collapse's record: whole periods covering the ramp and t_collapse, in whole chunks
