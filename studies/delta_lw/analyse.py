@@ -47,12 +47,6 @@ def specs() -> list[CampaignSpec]:
     return sorted(out, key=lambda s: s.particles()[0][0])
 
 
-def relative(run_dirs: pd.Series, root: Path) -> pd.Series:
-    """Run directories relative to the store (committed tables never name a machine's paths)."""
-    base = str(Path(root).resolve()) + "/"
-    return run_dirs.astype(str).str.replace(base, "", regex=False)
-
-
 def collect(root: Path) -> tuple[pd.DataFrame, pd.DataFrame, float]:
     """(preparations, collapses, f) of every spec's finished runs."""
     preps, colls, f = [], [], None
@@ -66,9 +60,6 @@ def collect(root: Path) -> tuple[pd.DataFrame, pd.DataFrame, float]:
         colls += [c] if len(c) else []
     prep = pd.concat(preps, ignore_index=True) if preps else pd.DataFrame()
     coll = pd.concat(colls, ignore_index=True) if colls else pd.DataFrame()
-    for t in (prep, coll):  # the layer names runs relative to the store; make sure of it before writing
-        if len(t) and "run_dir" in t:
-            t["run_dir"] = relative(t.run_dir, root)
     return prep, coll, f or 30.0
 
 
