@@ -37,7 +37,15 @@ def add_parser(sub) -> None:
         p.add_argument("--timeout", type=float, default=None, help="wall-clock limit per LIGGGHTS run, s (default none)")
         p.add_argument("--no-progress", action="store_true",
                        help="no progress bar (by default one per LIGGGHTS run, with its ETA, on a terminal)")
+        p.add_argument("--engine", default="liggghts", choices=("liggghts", "mujoco"),
+                       help="engine of the collapses: liggghts (default) or mujoco (rigid capsule staples with "
+                            "static friction, pip install '.[mujoco]'; docs/dem-engines.md); columns are always "
+                            "prepared with LIGGGHTS")
         if name == "collapse":
+            p.add_argument("--engine-set", action="append", metavar="KEY=VALUE",
+                           help="a MuJoCo setting (with --engine mujoco): steps_per_period, timeconst_steps, "
+                                "impratio, noslip_iterations, iterations, tolerance, impedance, min_dampratio, "
+                                "t_settle, relax_steps")
             p.add_argument("--gamma", required=True, help="comma list of peak accelerations, e.g. 2,3")
             p.add_argument("--t-collapse", type=float, default=None, help="seconds after the ramp (preset default)")
             p.add_argument("--tube-removal", default="instant", choices=TUBE_REMOVALS,
@@ -138,6 +146,9 @@ def run(args) -> int:
     from .liggghts.resume import check_checkpoint_every
 
     check_checkpoint_every(args.checkpoint_every)
+    if args.engine == "mujoco" and args.column_command == "prepare":
+        raise InputError("engine = mujoco: the MuJoCo engine collapses LIGGGHTS-prepared columns; prepare with "
+                         "--engine liggghts (the default), then `dem column collapse --engine mujoco`")
     if args.column_command == "prepare":
         res = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
                       on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
@@ -164,15 +175,24 @@ def run(args) -> int:
     contacts = parse_contact_windows(args.contact_windows, args.contact_every)
     collapse_set = check_collapse_set(args.collapse_set)  # --collapse-set KEY=VALUE
     check_contact_windows(with_collapse_set(spec, collapse_set), contacts, t_record)  # checked before the preparation
+    options = mujoco_options(args, spec, collapse_set, contacts)
     prep = prepare(spec, args.root, args.liggghts, args.templates, args.timeout, progress=progress,
                    on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:  # the work is in LIGGGHTS subprocesses
         # one bar per collapse running side by side, each on its own line
-        futures = [pool.submit(collapse, prep.run_dir, spec, g, args.t_collapse, 10, args.tube_removal,
-                               args.liggghts, args.templates, args.timeout, contacts,
-                               progress=progress and {"position": k % args.jobs}, collapse_set=collapse_set,
-                               on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
-                   for k, g in enumerate(gammas)]
+        if options is None:
+            futures = [pool.submit(collapse, prep.run_dir, spec, g, args.t_collapse, 10, args.tube_removal,
+                                   args.liggghts, args.templates, args.timeout, contacts,
+                                   progress=progress and {"position": k % args.jobs}, collapse_set=collapse_set,
+                                   on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
+                       for k, g in enumerate(gammas)]
+        else:
+            from .mujoco.collapse import mujoco_collapse
+
+            futures = [pool.submit(mujoco_collapse, prep.run_dir, spec, g, args.t_collapse, collapse_set,
+                                   options.settings, options.t_settle, options.relax_steps, args.timeout,
+                                   on_wait=waiting_note)
+                       for g in gammas]
         try:
             results = [fut.result() for fut in futures]
         except BaseException as exc:
@@ -203,6 +223,23 @@ def run(args) -> int:
     render_columns(renders, w=spec.w, plate_half_width=spec.plate_half_width)
     print(f"renders: {prep_dir}/column_before.png, collapse-*/column_after.png")
     return 0
+
+
+def mujoco_options(args, spec, collapse_set: dict, contacts):
+    """The MuJoCo collapses' options (``--engine mujoco``, ``--engine-set``), checked against the
+    column before anything is prepared; None for LIGGGHTS collapses (which take no ``--engine-set``)."""
+    if args.engine != "mujoco":
+        if args.engine_set:
+            raise InputError("engine-set: MuJoCo settings need --engine mujoco")
+        return None
+    from .mujoco.collapse import MujocoOptions, check_mujoco_collapse
+
+    if contacts:
+        raise InputError("contact-windows: a LIGGGHTS collapse's contact dumps; the MuJoCo engine records its "
+                         "contacts' friction share itself")
+    options = MujocoOptions.from_pairs(args.engine_set)
+    check_mujoco_collapse(spec, collapse_set, options, args.tube_removal)
+    return options
 
 
 def collapse_note(spec) -> str:

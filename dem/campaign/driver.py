@@ -41,7 +41,8 @@ def run_campaign(spec: CampaignSpec, root, client, progress: bool = True) -> lis
         where[pf.key] = (prep_dir, None)
         for run in collapses:
             cf = client.submit(collapse_task, pf, run.gamma, run.t_collapse, run.tube_removal,
-                               run.collapse_set, key=f"collapse-lw{lw:g}-r{r}-g{run.gamma:g}-{token}-{stamp}")
+                               run.collapse_set, run.engine_options,
+                               key=f"collapse-{run.engine}-lw{lw:g}-r{r}-g{run.gamma:g}-{token}-{stamp}")
             futures.append(cf)
             where[cf.key] = (run.run_dir(root, prep_dir), run.gamma)
     records = []

@@ -52,20 +52,18 @@ def finished(spec: CampaignSpec, root, kind: str) -> list[FinishedRun]:
     """The finished runs of ``kind`` ("prepare" or "collapse") of ``spec`` in the store ``root``,
     in the spec's task order (:func:`~dem.campaign.spec.expand`).  A run counts when its result
     record holds (:meth:`RunDir.result` with the outputs its stage needs: a preparation's restart,
-    a collapse's h.csv and timing.json); the others are left out."""
-    from ..liggghts.results import CollapseResult, PreparationResult
-
+    a LIGGGHTS collapse's h.csv and timing.json, a MuJoCo collapse's h.csv and engine.json); the
+    others are left out."""
     if kind not in KINDS:
         raise InputError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
     root = Path(root)
-    required = (PreparationResult if kind == "prepare" else CollapseResult).required
     out, prep_dirs = [], {}
     for run in expand(spec):
         if run.kind != kind:
             continue
         prep_dir = prep_dirs.setdefault(run.prep, run.prep_dir(root))
         path = run.run_dir(root, prep_dir)
-        result = RunDir(path).result(*required)
+        result = RunDir(path).result(*run.record.required)
         if result is not None:
             out.append(FinishedRun(kind, run.shape, run.lw, run.replica, run.gamma, run.column, root, path, result))
     return out

@@ -22,7 +22,9 @@ from ..liggghts.specs import check_collapse_set, check_gamma, check_tube_removal
 from ..liggghts.rundirs import collapse_dir, prepare_dir
 
 SPEC_KEYS = {"name", "preset", "shapes", "gammas", "f", "replicas", "seed", "t_collapse", "t_collapse_at",
-             "tube_removal", "overrides", "collapse_overrides", "store"}
+             "tube_removal", "overrides", "collapse_overrides", "store", "engine", "engine_settings"}
+#: The engines a campaign's collapses may run in (its preparations are LIGGGHTS's).
+ENGINES = ("liggghts", "mujoco")
 MAX_SHAPES = 10_000  # entries a {start, stop, step} range may expand to
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,99}")  # a campaign's name: safe in paths and job scripts
 
@@ -44,6 +46,10 @@ class CampaignSpec:
     #: preparations made without them: a hypothesis tested on the same prepared packings
     collapse_overrides: dict = field(default_factory=dict)
     store: str | None = None
+    #: the engine of the collapses (ENGINES); "mujoco" collapses the LIGGGHTS-prepared packings with
+    #: rigid capsules (dem.mujoco), with ``engine_settings`` (MujocoOptions.keys())
+    engine: str = "liggghts"
+    engine_settings: dict = field(default_factory=dict)
 
     @classmethod
     def from_toml(cls, path) -> "CampaignSpec":
@@ -86,7 +92,8 @@ class CampaignSpec:
                    tube_removal=_typed(data, "tube_removal", str, "instant"),
                    overrides=_typed(data, "overrides", dict, {}),
                    collapse_overrides=_typed(data, "collapse_overrides", dict, {}),
-                   store=_typed(data, "store", str))
+                   store=_typed(data, "store", str), engine=_typed(data, "engine", str, "liggghts"),
+                   engine_settings=_typed(data, "engine_settings", dict, {}))
         spec.validate()
         return spec
 
@@ -116,11 +123,16 @@ class CampaignSpec:
             if not (math.isfinite(t) and t > 0):
                 raise InputError(f"t_collapse_at[{g:g}] must be > 0 s, got {t!r}")
         check_tube_removal(self.tube_removal)
+        self.check_engine()
         collapse_set = self.collapse_set()
         seen = {}
         for lw, shape in self.particles():  # validates lw, the shapes, f, preset and every override
             cs = self.column(lw, 0, shape)
             with_collapse_set(cs, collapse_set)
+            if self.engine == "mujoco":
+                from ..mujoco.collapse import check_mujoco_collapse
+
+                check_mujoco_collapse(cs, collapse_set, self.engine_options(), self.tube_removal)
             key = json.dumps(cs.normalised(), sort_keys=True, default=str)
             if key in seen:
                 raise InputError(f"shapes must not repeat a particle (its runs would be counted twice): "
@@ -174,6 +186,26 @@ class CampaignSpec:
         return column_spec(lw, self.seed + replica, self.preset, shape=shape, f=self.f,
                            **parse_overrides(self.overrides))
 
+    def check_engine(self) -> None:
+        """The engine and its settings (one-line InputErrors); a MuJoCo campaign's columns are checked
+        in :meth:`validate` (:func:`~dem.mujoco.collapse.check_mujoco_collapse`)."""
+        if self.engine not in ENGINES:
+            raise InputError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.engine == "liggghts":
+            if self.engine_settings:
+                raise InputError("engine_settings are the MuJoCo engine's; a LIGGGHTS campaign (engine = "
+                                 "\"liggghts\") takes none")
+            return
+        self.engine_options()  # the checks against each column are in validate()
+
+    def engine_options(self):
+        """The MuJoCo collapses' options (:class:`dem.mujoco.collapse.MujocoOptions`), or None for LIGGGHTS."""
+        if self.engine != "mujoco":
+            return None
+        from ..mujoco.collapse import MujocoOptions
+
+        return MujocoOptions.from_table(self.engine_settings)
+
     def collapse_set(self) -> dict:
         """The collapses' own settings, checked and flat (:func:`~..liggghts.specs.check_collapse_set`)."""
         return check_collapse_set(self.collapse_overrides)
@@ -190,6 +222,9 @@ class CampaignSpec:
             parts.append(f"tube_removal={self.tube_removal}")
         for k, v in self.collapse_set().items():
             parts.append(f"collapse {k}={v:g}" if isinstance(v, float) else f"collapse {k}={v}")
+        if self.engine != "liggghts":
+            parts.append(f"engine {self.engine}")
+            parts += [f"{self.engine} {k}={v:g}" for k, v in sorted(self.engine_settings.items())]
         return ", ".join(parts)
 
 
@@ -252,6 +287,8 @@ class Run:
     t_collapse: float | None = None
     tube_removal: str = "instant"
     collapse_set: dict = field(default_factory=dict, compare=False)  # a collapse's own settings (flat)
+    engine: str = "liggghts"  # a collapse's engine (ENGINES)
+    engine_options: object = field(default=None, compare=False)  # a MuJoCo collapse's MujocoOptions
 
     def prep_dir(self, root) -> Path:
         """Where this run's preparation lives in the store ``root``."""
@@ -263,8 +300,25 @@ class Run:
             prep_dir = self.prep_dir(root)
         if self.kind == "prepare":
             return prep_dir
+        if self.engine == "mujoco":
+            from ..mujoco.collapse import mujoco_collapse_dir
+
+            return mujoco_collapse_dir(prep_dir, self.gamma, self.t_collapse, self.collapse_set, self.engine_options)
         return collapse_dir(prep_dir, self.gamma, self.t_collapse, tube_removal=self.tube_removal,
                             collapse_set=self.collapse_set)
+
+    @property
+    def record(self):
+        """The class of the run's result record (its ``required`` outputs say when it is done)."""
+        from ..liggghts.results import CollapseResult, PreparationResult
+
+        if self.kind == "prepare":
+            return PreparationResult
+        if self.engine == "mujoco":
+            from ..mujoco.collapse import MujocoCollapseResult
+
+            return MujocoCollapseResult
+        return CollapseResult
 
     def describe(self) -> dict:
         """The run as the task list gives it: kind, lw, replica (and gamma for a collapse)."""
@@ -273,6 +327,8 @@ class Run:
             d["shape"] = self.shape
         if self.kind == "collapse":
             d["gamma"] = self.gamma
+            if self.engine != "liggghts":
+                d["engine"] = self.engine
         return d
 
 
@@ -282,6 +338,7 @@ def expand(spec: CampaignSpec) -> list[Run]:
     preps, collapses = [], []
     n_prep = len(spec.shapes) * spec.replicas  # the collapses are numbered after every preparation
     collapse_set = spec.collapse_set()
+    options = spec.engine_options()
     for lw, shape in spec.particles():
         for r in range(spec.replicas):
             column = spec.column(lw, r, shape)
@@ -290,7 +347,8 @@ def expand(spec: CampaignSpec) -> list[Run]:
             preps.append(Run(i, "prepare", lw, r, i, column, label))
             for k, g in enumerate(spec.gammas):
                 collapses.append(Run(n_prep + len(collapses), "collapse", lw, r, i, column, label, g, k,
-                                     spec.record(g, column), spec.tube_removal, collapse_set))
+                                     spec.record(g, column), spec.tube_removal, collapse_set, spec.engine,
+                                     options))
     return preps + collapses
 
 

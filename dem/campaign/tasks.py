@@ -72,11 +72,11 @@ def prepare_task(spec_json: str, root: str) -> dict:
 
 
 def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_removal: str = "instant",
-                  collapse_set: dict | None = None) -> dict:
+                  collapse_set: dict | None = None, engine_options=None) -> dict:
     """Collapse a prepared column at gamma (runs on a worker); a record like :func:`prepare_task`'s
-    (``prep``: the preparation task's record; ``collapse_set``: the collapse's own settings).  A
-    preparation run elsewhere is waited for, and its result used."""
-    from ..liggghts.collapse import Collapse
+    (``prep``: the preparation task's record; ``collapse_set``: the collapse's own settings;
+    ``engine_options``: a :class:`~dem.mujoco.collapse.MujocoOptions` to collapse it in MuJoCo,
+    None for LIGGGHTS).  A preparation run elsewhere is waited for, and its result used."""
     from ..liggghts.results import PreparationResult
 
     rec = {"gamma": gamma, "prep_dir": prep["run_dir"], "run_dir": None}
@@ -90,12 +90,26 @@ def collapse_task(prep: dict, gamma: float, t_collapse: float | None, tube_remov
                         + (f": {failed['error']}" if failed.get("error") else "")}
         elif prep["status"] != "done":
             return {**rec, "status": "failed", "error": f"preparation failed: {prep['error']}"}
-        stage = Collapse(prep_run.path, make_spec(prep["spec"]), gamma, t_collapse,
-                         tube_removal=tube_removal, collapse_set=collapse_set)
+        stage = collapse_stage(prep_run.path, make_spec(prep["spec"]), gamma, t_collapse, tube_removal, collapse_set,
+                               engine_options)
     except Exception as exc:
         return {**rec, "status": "failed", "error": error_message(exc)}
     status, run, error = run_stage(stage)
     return {**rec, "status": status, "error": error, "run_dir": None if run is None else str(run.path)}
+
+
+def collapse_stage(prep_dir, spec, gamma: float, t_collapse: float | None, tube_removal: str = "instant",
+                   collapse_set: dict | None = None, engine_options=None):
+    """The collapse stage of a campaign's run: LIGGGHTS's (``engine_options`` None) or MuJoCo's."""
+    if engine_options is None:
+        from ..liggghts.collapse import Collapse
+
+        return Collapse(prep_dir, spec, gamma, t_collapse, tube_removal=tube_removal, collapse_set=collapse_set)
+    from ..mujoco.collapse import MujocoCollapse
+
+    o = engine_options
+    return MujocoCollapse(prep_dir, spec, gamma, t_collapse, collapse_set=collapse_set, settings=o.settings,
+                          t_settle=o.t_settle, relax_steps=o.relax_steps)
 
 
 def run_here(run, root) -> dict:
@@ -114,7 +128,7 @@ def run_here(run, root) -> dict:
             raise InputError(f"{prep.path}: preparation not finished; run its array task first")
         task = lambda: collapse_task({"status": "done", "run_dir": str(prep.path),  # noqa: E731
                                       "spec": spec_json(run.column)}, run.gamma, run.t_collapse, run.tube_removal,
-                                     run.collapse_set)
+                                     run.collapse_set, run.engine_options)
     rec = task()
     if rec["status"] == "elsewhere":  # another driver runs it: wait for it, then take its result (or retry)
         RunDir(rec["run_dir"]).wait_unlocked()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 from .. import io
@@ -24,9 +24,10 @@ from ..errors import DemError, InputError
 from ..liggghts.clump import clump_spheres
 from ..liggghts.collapse import Collapse
 from ..liggghts.poses import fit_poses
+from ..liggghts.rundirs import collapse_params
 from ..liggghts.results import CollapseResult, PreparationResult
 from ..liggghts.runner import LiggghtsOutputError
-from ..liggghts.specs import ColumnSpec, Material
+from ..liggghts.specs import ColumnSpec, Material, with_collapse_set
 from ..liggghts.stage import StageInput, period_steps
 from ..store import RunDir
 from .driver import ENGINE, IMPORT, SERIES, CollapseInput, read_engine
@@ -82,6 +83,121 @@ def engine_spec(spec: ColumnSpec) -> ColumnSpec:
     return out
 
 
+@dataclass(frozen=True)
+class MujocoOptions:
+    """What a MuJoCo collapse adds to a LIGGGHTS collapse's parameters: the engine's ``settings``
+    (:class:`EngineSettings`), the settling in the tube after the import (``t_settle``, s) and the
+    relaxation steps within it (``relax_steps``).  All three name the run."""
+
+    settings: EngineSettings = EngineSettings()
+    t_settle: float = T_SETTLE
+    relax_steps: int = RELAX_STEPS
+
+    #: the keys of a ``[engine_settings]`` table (a campaign spec) or ``--engine-set`` (the command line)
+    @staticmethod
+    def keys() -> tuple[str, ...]:
+        return (*(f.name for f in fields(EngineSettings)), "t_settle", "relax_steps")
+
+    @classmethod
+    def from_table(cls, table: dict | None) -> MujocoOptions:
+        """The options of a table of :meth:`keys` (numbers), checked: a one-line InputError names a key
+        that is not one, or a value out of its range."""
+        table = dict(table or {})
+        unknown = sorted(set(table) - set(cls.keys()))
+        if unknown:
+            raise InputError(f"engine_settings: unknown keys {unknown}; allowed {', '.join(cls.keys())}")
+        for key, value in table.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InputError(f"engine_settings: {key} must be a number, got {value!r}")
+        kinds = {f.name: f.type for f in fields(EngineSettings)}
+        settings = {}
+        for key, value in table.items():
+            if key in kinds:
+                if kinds[key] in (int, "int"):
+                    if not float(value).is_integer():
+                        raise InputError(f"engine_settings: {key} must be an integer, got {value!r}")
+                    value = int(value)
+                else:
+                    value = float(value)
+                settings[key] = value
+        relax = table.get("relax_steps", RELAX_STEPS)
+        if not float(relax).is_integer():
+            raise InputError(f"relax_steps must be an integer in [0, 1000000], got {relax!r}")
+        out = cls(EngineSettings(**settings), float(table.get("t_settle", T_SETTLE)), int(relax))
+        out.check()
+        return out
+
+    @classmethod
+    def from_pairs(cls, items) -> MujocoOptions:
+        """The options of ``KEY=VALUE`` strings (``--engine-set``), checked as :meth:`from_table`'s."""
+        table = {}
+        for item in items or []:
+            key, sep, text = (part.strip() for part in item.partition("="))
+            if not sep:
+                raise InputError(f"engine-set takes KEY=VALUE, got {item!r}")
+            try:
+                table[key] = float(text)
+            except ValueError:
+                raise InputError(f"engine-set: {key} must be a number, got {text!r}") from None
+        return cls.from_table(table)
+
+    def check(self) -> None:
+        self.settings.validate()
+        if not (isinstance(self.t_settle, (int, float)) and math.isfinite(self.t_settle) and 0 <= self.t_settle <= 10):
+            raise InputError(f"t_settle must be in [0, 10] s, got {self.t_settle!r}")
+        if isinstance(self.relax_steps, bool) or not isinstance(self.relax_steps, int) or not 0 <= self.relax_steps <= 10**6:
+            raise InputError(f"relax_steps must be an integer in [0, 1000000], got {self.relax_steps!r}")
+
+    def identity(self) -> dict:
+        """What the options add to the run's parameters."""
+        return {"engine": "mujoco", "settings": asdict(self.settings), "t_settle": float(self.t_settle),
+                "relax_steps": self.relax_steps}
+
+
+def mujoco_collapse_prefix(gamma: float) -> str:
+    return f"collapse-mujoco-g{gamma:.3f}"
+
+
+def mujoco_collapse_params(prep_name: str, gamma: float, t_collapse: float, collapse_set: dict | None,
+                           options: MujocoOptions) -> dict:
+    """The parameters that name a MuJoCo collapse of the preparation ``prep_name``: the LIGGGHTS
+    collapse's (instant tube removal, the shipped templates) and the engine's (:meth:`MujocoOptions.identity`).
+    They need no finished preparation, so that a campaign names its pending runs; no deck is
+    run, so a template override does not enter them."""
+    params = collapse_params(prep_name, gamma, t_collapse, collapse_set=collapse_set)
+    for deck_key in ("templates", "deck_version"):  # the LIGGGHTS decks' identity: no deck runs here
+        params.pop(deck_key, None)
+    return {**params, **options.identity()}
+
+
+def mujoco_collapse_dir(prep_dir, gamma: float, t_collapse: float, collapse_set: dict | None,
+                        options: MujocoOptions) -> Path:
+    """The run directory of a MuJoCo collapse, inside its preparation's ``prep_dir``."""
+    prep_dir = Path(prep_dir)
+    return RunDir.at(prep_dir, mujoco_collapse_prefix(gamma),
+                     mujoco_collapse_params(prep_dir.name, gamma, t_collapse, collapse_set, options)).path
+
+
+def check_mujoco_collapse(spec: ColumnSpec, collapse_set: dict, options: MujocoOptions,
+                          tube_removal: str = "instant") -> None:
+    """Refuse (one-line InputError) what the engine cannot honour in a collapse of the preparation
+    ``spec`` with its own settings ``collapse_set`` (flat): a tube not taken away at once, a setting of
+    LIGGGHTS's contact law, a flat rod, a restitution above the bound that static friction allows
+    at these ``options``, ..."""
+    from .model import contact_dampratio
+
+    if tube_removal != "instant":
+        raise InputError(f"tube_removal = {tube_removal!r}: the MuJoCo engine takes the tube away at once only "
+                         "(instant)")
+    for key in collapse_set:
+        if key not in MUJOCO_SET_KEYS:
+            raise InputError(f"collapse_set: {key} is a parameter of LIGGGHTS's contact law; a MuJoCo collapse "
+                             f"may set {', '.join(MUJOCO_SET_KEYS)}")
+    options.check()
+    model_spec = engine_spec(with_collapse_set(spec, collapse_set))
+    contact_dampratio(model_spec.material.restitution, options.settings, options.settings.dt(model_spec.f))
+
+
 class MujocoCollapse(Collapse):
     """Collapse a LIGGGHTS-prepared column at ``gamma`` in MuJoCo (see the module's docstring).
 
@@ -110,30 +226,22 @@ class MujocoCollapse(Collapse):
 
     def check(self) -> None:
         super().check()
-        for key in self.collapse_set:
-            if key not in MUJOCO_SET_KEYS:
-                raise InputError(f"collapse_set: {key} is a parameter of LIGGGHTS's contact law; a MuJoCo collapse "
-                                 f"may set {', '.join(MUJOCO_SET_KEYS)}")
-        if not (isinstance(self.t_settle, (int, float)) and math.isfinite(self.t_settle) and 0 <= self.t_settle <= 10):
-            raise InputError(f"t_settle must be in [0, 10] s, got {self.t_settle!r}")
-        if isinstance(self.relax_steps, bool) or not isinstance(self.relax_steps, int) or not 0 <= self.relax_steps <= 10**6:
-            raise InputError(f"relax_steps must be an integer in [0, 1000000], got {self.relax_steps!r}")
-        self.settings.validate()
-        self.model_spec  # refuses what the engine cannot honour (the restitution's bound, ...)
-        from .model import contact_dampratio
-
-        contact_dampratio(self.model_spec.material.restitution, self.settings, self.settings.dt(self.model_spec.f))
+        check_mujoco_collapse(self.spec, self.collapse_set, self.options)
 
     @property
     def model_spec(self) -> ColumnSpec:
         """The spec the engine simulates (:func:`engine_spec` of the collapse's)."""
         return engine_spec(self.collapse_spec)
 
+    @property
+    def options(self) -> MujocoOptions:
+        return MujocoOptions(self.settings, self.t_settle, self.relax_steps)
+
     def location(self):
-        root, _, params = super().location()
-        params = {**params, "engine": "mujoco", "settings": asdict(self.settings), "t_settle": float(self.t_settle),
-                  "relax_steps": self.relax_steps}
-        return root, f"collapse-mujoco-g{self.gamma:.3f}", params
+        super().location()  # the preparation must be finished, and its plate and column this collapse's
+        params = mujoco_collapse_params(self.prep_dir.name, self.gamma, self.t_collapse, self.collapse_set,
+                                        self.options)
+        return self.prep_dir, mujoco_collapse_prefix(self.gamma), params
 
     # the engine
     def engine_binary(self) -> str:
