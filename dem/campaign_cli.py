@@ -31,6 +31,8 @@ def add_parser(sub) -> None:
     cmp_ = cs.add_parser("compare", help="a factor study: campaigns side by side (tables, figures, index.md)")
     cmp_.add_argument("specs", nargs="+", help="campaign specs (TOML), each with its own store or runs/<name>")
     cmp_.add_argument("--out", required=True, help="output directory")
+    cmp_.add_argument("--root", default=None, help="one run store that holds every campaign's runs (default: each "
+                                                   "spec's store, else runs/<name>)")
     pack = cs.add_parser("pack", help="pack a store's runs of some campaigns for another machine (no frames, "
                                       "two newest checkpoints of unfinished runs)")
     pack.add_argument("specs", nargs="+", help="campaign specs (TOML) whose runs are packed")
@@ -78,7 +80,8 @@ def run(args) -> int:
     if args.campaign_command == "compare":
         from .campaign import compare_campaigns
 
-        out = compare_campaigns([CampaignSpec.from_toml(p) for p in args.specs], args.out)
+        specs = [CampaignSpec.from_toml(p) for p in args.specs]
+        out = compare_campaigns(specs, args.out, roots=[args.root] * len(specs) if args.root else None)
         print(f"study: {out / 'index.md'}")
         return 0
     if args.campaign_command in ("pack", "unpack"):

@@ -124,6 +124,13 @@ def test_a_mujoco_campaign_runs_its_collapses_on_the_liggghts_packings(tmp_path)
         assert params["engine"] == "mujoco" and params["set"] == {"restitution": 0.25}
     table = collapse_table(spec, root)
     assert len(table) == 2 and table["bodies"].gt(0).all()
+    # a factor study from one shared store (--root)
+    study = dem("campaign", "compare", str(path), "--root", str(root), "--out", str(tmp_path / "study"), cwd=tmp_path)
+    assert study.returncode == 0, study.stderr
+    import pandas as pd
+
+    rows = pd.read_csv(tmp_path / "study" / "study.csv")
+    assert list(rows.campaign) == ["mj"] and "engine mujoco" in rows.settings[0] and rows.collapses[0] == 2
     # run again: nothing to do, the same runs
     again = dem("campaign", "run", str(path), "--root", str(root), "--workers", "1", "--no-progress", cwd=tmp_path)
     assert again.returncode == 0
