@@ -50,6 +50,9 @@ def test_the_engine_settings_name_the_runs(tmp_path):
     assert dirs[0] != dirs[1]
     assert dirs[0] == dirs[2]  # the default, written out, is the default
     assert other.engine_options().settings.iterations == 30
+    spheres = CampaignSpec.from_toml(write(tmp_path, MUJOCO, SET + '[engine_settings]\ngeometry = "spheres"\n', name="d"))
+    assert spheres.engine_options().settings.geometry == "spheres"
+    assert [r.run_dir(tmp_path) for r in expand(spheres) if r.kind == "collapse"] != dirs[0]
 
 
 @pytest.mark.parametrize("head, tail, words", [
@@ -63,6 +66,8 @@ def test_the_engine_settings_name_the_runs(tmp_path):
     (MUJOCO, SET + "[engine_settings]\nt_settle = 50\n", ["t_settle", "[0, 10]"]),
     (MUJOCO, SET + "[engine_settings]\nsteps_per_period = 3\n", ["steps_per_period", "[10,"]),
     (MUJOCO, SET + '[engine_settings]\nimpratio = "ten"\n', ["impratio", "number"]),
+    (MUJOCO, SET + '[engine_settings]\ngeometry = "cubes"\n', ["geometry", "capsules, spheres"]),
+    (MUJOCO, SET + '[engine_settings]\ngeometry = 1\n', ["geometry", "string"]),
 ])
 def test_bad_engine_specs_are_refused_in_one_line(tmp_path, head, tail, words):
     with pytest.raises(InputError) as err:

@@ -108,11 +108,13 @@ def test_a_finished_mujoco_collapse_is_not_run_again_and_is_named_apart_from_lig
     params = json.loads((run / "params.json").read_text())
     base = collapse_params(Path(prep.run_dir).name, 2.5, T_COLLAPSE, collapse_set=SET)
     assert {k: params[k] for k in base} == json.loads(json.dumps(base))
-    assert params["engine"] == "mujoco" and params["settings"] == asdict(EngineSettings())
+    # a setting added later (the geometry) names a run only away from the value earlier runs had
+    first = {k: v for k, v in asdict(EngineSettings()).items() if k != "geometry"}
+    assert params["engine"] == "mujoco" and params["settings"] == first
     # other settings, another run
-    other = MujocoCollapse(prep.run_dir, spec, 2.5, T_COLLAPSE, collapse_set=SET,
-                           settings=EngineSettings(iterations=30)).location()
-    assert other[2] != params and other[1] == "collapse-mujoco-g2.500"
+    for settings in (EngineSettings(iterations=30), EngineSettings(geometry="spheres")):
+        other = MujocoCollapse(prep.run_dir, spec, 2.5, T_COLLAPSE, collapse_set=SET, settings=settings).location()
+        assert other[2] != params and other[1] == "collapse-mujoco-g2.500"
 
 
 @pytest.mark.liggghts

@@ -95,6 +95,38 @@ def test_model_carries_the_exact_mass_and_inertia():
     assert 'inertiafromgeom="false"' in sm.mjcf
 
 
+def test_the_sphere_geometry_is_the_liggghts_clump_with_the_same_mass():
+    from dem.liggghts.clump import clump_spheres
+
+    spec = truths.truth_spec()
+    sm = build_model(spec, Poses([[0, 0, 0.01]], [[1, 0, 0, 0]]), EngineSettings(geometry="spheres"))
+    chain = clump_spheres(spec)
+    ids = sm.staple_geoms[0]
+    assert len(ids) == len(chain) > spec.shape.n_segments
+    assert np.all(sm.model.geom_type[ids] == 2)  # mjGEOM_SPHERE
+    assert sm.model.geom_size[ids, 0] == pytest.approx(chain[:, 3], rel=1e-10)
+    assert sm.model.geom_pos[ids] == pytest.approx(chain[:, :3], abs=1e-12)
+    mp = mass_properties(spec.shape, spec.material.density)
+    assert sm.model.body("s0").mass[0] == pytest.approx(mp.mass, rel=1e-10)
+
+
+@pytest.mark.parametrize("truth", ["creep", "slide"])
+def test_a_sphere_chain_staple_keeps_the_friction_truths(truth):
+    spheres = EngineSettings(geometry="spheres")
+    if truth == "creep":
+        result = truths.creep(theta_deg=15.0, settings=spheres)
+    else:
+        result = truths.slide(theta_deg=30.0, settings=spheres)
+    assert result.passed, result
+
+
+def test_the_sphere_geometry_honours_the_chains_spacing_and_capsules_refuse_it():
+    spec = column_spec(0.4, restitution=0.25, spacing=0.5)
+    check_spec(spec, EngineSettings(geometry="spheres"))
+    with pytest.raises(InputError, match="spacing"):
+        check_spec(spec, EngineSettings())
+
+
 # ------------------------------------------------------------------ refusals
 def test_every_column_parameter_has_a_status():
     assert set(PARAM_STATUS) == {p.name for p in PARAMS} | {"shape_spec"}
@@ -120,7 +152,7 @@ def test_restitution_below_the_stick_floor_is_refused():
 
 
 @pytest.mark.parametrize("field,value", [("timeconst_steps", 1.5), ("steps_per_period", 2.5), ("impratio", 0.5),
-                                         ("noslip_iterations", -1), ("impedance", 1.0)])
+                                         ("noslip_iterations", -1), ("impedance", 1.0), ("geometry", "cubes")])
 def test_bad_engine_settings_are_refused(field, value):
     with pytest.raises(InputError, match=field):
         replace(EngineSettings(), **{field: value}).validate()

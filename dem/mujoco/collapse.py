@@ -31,13 +31,16 @@ from ..liggghts.specs import ColumnSpec, Material, with_collapse_set
 from ..liggghts.stage import StageInput, period_steps
 from ..store import RunDir
 from .driver import ENGINE, IMPORT, SERIES, CollapseInput, read_engine
-from .model import PARAM_STATUS, EngineSettings, check_spec
+from .model import PARAM_STATUS, SPHERE_CHAIN_PARAMS, EngineSettings, check_spec
 
 #: The outputs that must stand beside a MuJoCo collapse's result.json for it to be done.
 MUJOCO_COLLAPSE_OUTPUTS = ("h.csv", ENGINE)
 #: Settling in the tube after the import (s), and the relaxation's steps within it.
 T_SETTLE = 0.05
 RELAX_STEPS = 200
+#: EngineSettings added after the first MuJoCo runs, with the value those runs had: at that value a
+#: setting does not enter the run's name, so that the earlier runs keep theirs.
+LATER_SETTINGS = {"geometry": "capsules"}
 #: Of the collapse set, the keys a MuJoCo collapse can honour (the rest are LIGGGHTS's contact law).
 MUJOCO_SET_KEYS = ("f", "friction", "wall_friction", "tube_friction", "restitution", "plate_half_width")
 
@@ -65,7 +68,7 @@ class MujocoCollapseResult(CollapseResult):
     cpu_seconds: float | None = None
 
 
-def engine_spec(spec: ColumnSpec) -> ColumnSpec:
+def engine_spec(spec: ColumnSpec, settings: EngineSettings | None = None) -> ColumnSpec:
     """``spec`` (a preparation's, with the collapse's own settings) as MuJoCo simulates it: the
     parameters of LIGGGHTS's contact law and sphere chain (``default only`` in
     :data:`~dem.mujoco.model.PARAM_STATUS`) belong to the preparation's engine and are set to their
@@ -75,11 +78,12 @@ def engine_spec(spec: ColumnSpec) -> ColumnSpec:
         raise InputError(f"section_width = {spec.section_width!r}: a flat rod has no capsule form; the MuJoCo "
                          "engine imports round rods only")
     default_spec, default_material = ColumnSpec(lw=spec.lw), Material()
-    names = [n for n, (status, _) in PARAM_STATUS.items() if status == "default only"]
+    kept = SPHERE_CHAIN_PARAMS if settings is not None and settings.geometry == "spheres" else ()
+    names = [n for n, (status, _) in PARAM_STATUS.items() if status == "default only" and n not in kept]
     material = {n: getattr(default_material, n) for n in names if hasattr(default_material, n)}
     column = {n: getattr(default_spec, n) for n in names if not hasattr(default_material, n)}
     out = replace(spec, **column, material=replace(spec.material, **material))
-    check_spec(out)
+    check_spec(out, settings)
     return out
 
 
@@ -106,14 +110,19 @@ class MujocoOptions:
         unknown = sorted(set(table) - set(cls.keys()))
         if unknown:
             raise InputError(f"engine_settings: unknown keys {unknown}; allowed {', '.join(cls.keys())}")
-        for key, value in table.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise InputError(f"engine_settings: {key} must be a number, got {value!r}")
         kinds = {f.name: f.type for f in fields(EngineSettings)}
+        for key, value in table.items():
+            if kinds.get(key) in (str, "str"):
+                if not isinstance(value, str):
+                    raise InputError(f"engine_settings: {key} must be a string, got {value!r}")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InputError(f"engine_settings: {key} must be a number, got {value!r}")
         settings = {}
         for key, value in table.items():
             if key in kinds:
-                if kinds[key] in (int, "int"):
+                if kinds[key] in (str, "str"):
+                    pass
+                elif kinds[key] in (int, "int"):
                     if not float(value).is_integer():
                         raise InputError(f"engine_settings: {key} must be an integer, got {value!r}")
                     value = int(value)
@@ -135,6 +144,9 @@ class MujocoOptions:
             key, sep, text = (part.strip() for part in item.partition("="))
             if not sep:
                 raise InputError(f"engine-set takes KEY=VALUE, got {item!r}")
+            if {f.name: f.type for f in fields(EngineSettings)}.get(key) in (str, "str"):
+                table[key] = text
+                continue
             try:
                 table[key] = float(text)
             except ValueError:
@@ -150,7 +162,11 @@ class MujocoOptions:
 
     def identity(self) -> dict:
         """What the options add to the run's parameters."""
-        return {"engine": "mujoco", "settings": asdict(self.settings), "t_settle": float(self.t_settle),
+        settings = asdict(self.settings)
+        for key, first in LATER_SETTINGS.items():  # the names of runs made before these settings stand
+            if settings[key] == first:
+                del settings[key]
+        return {"engine": "mujoco", "settings": settings, "t_settle": float(self.t_settle),
                 "relax_steps": self.relax_steps}
 
 
@@ -194,7 +210,7 @@ def check_mujoco_collapse(spec: ColumnSpec, collapse_set: dict, options: MujocoO
             raise InputError(f"collapse_set: {key} is a parameter of LIGGGHTS's contact law; a MuJoCo collapse "
                              f"may set {', '.join(MUJOCO_SET_KEYS)}")
     options.check()
-    model_spec = engine_spec(with_collapse_set(spec, collapse_set))
+    model_spec = engine_spec(with_collapse_set(spec, collapse_set), options.settings)
     contact_dampratio(model_spec.material.restitution, options.settings, options.settings.dt(model_spec.f))
 
 
@@ -231,7 +247,7 @@ class MujocoCollapse(Collapse):
     @property
     def model_spec(self) -> ColumnSpec:
         """The spec the engine simulates (:func:`engine_spec` of the collapse's)."""
-        return engine_spec(self.collapse_spec)
+        return engine_spec(self.collapse_spec, self.settings)
 
     @property
     def options(self) -> MujocoOptions:

@@ -74,11 +74,20 @@ PARAM_STATUS: dict[str, tuple[str, str]] = {
 }
 
 
-def check_spec(spec: ColumnSpec) -> None:
-    """Refuse (one-line InputError) a spec with a parameter this engine cannot honour."""
+#: The parameters of the sphere chain, which the ``spheres`` geometry honours (its staples are LIGGGHTS's
+#: clumps of spheres, :func:`dem.liggghts.clump.clump_spheres`).
+SPHERE_CHAIN_PARAMS = ("spacing", "section_thickness")
+#: The staple's geometry: exact capsules along the centre line, or the sphere chain of LIGGGHTS's clump.
+GEOMETRIES = ("capsules", "spheres")
+
+
+def check_spec(spec: ColumnSpec, settings: EngineSettings | None = None) -> None:
+    """Refuse (one-line InputError) a spec with a parameter this engine cannot honour (with the
+    ``spheres`` geometry of ``settings``, the sphere chain's parameters are honoured)."""
     default_spec, default_material = ColumnSpec(lw=spec.lw), Material()
+    honoured = SPHERE_CHAIN_PARAMS if settings is not None and settings.geometry == "spheres" else ()
     for name, (status, why) in PARAM_STATUS.items():
-        if status != "default only":
+        if status != "default only" or name in honoured:
             continue
         on_material = hasattr(default_material, name)
         value = getattr(spec.material if on_material else spec, name)
@@ -97,7 +106,10 @@ class EngineSettings:
     solref time constant in time steps (MuJoCo's floor is 2); ``impratio``: ratio of frictional
     to normal impedance (larger: less creep in stick); ``noslip_iterations``: the post-pass that
     removes the soft model's creep; ``iterations``/``tolerance``: PGS; ``impedance``: solimp's
-    d (constant over the penetration); ``min_dampratio``: the smallest solref damping ratio the
+    d (constant over the penetration); ``geometry``: the staple's shape, ``capsules`` (exact, one per
+    centre-line segment) or ``spheres`` (the sphere chain of LIGGGHTS's clump, with the exact
+    capsules' mass and inertia: the contact law alone set against LIGGGHTS's, on the same
+    geometry); ``min_dampratio``: the smallest solref damping ratio the
     spec's restitution may map to — below it a resting contact micro-bounces (a limit cycle of
     speed ~ g dt) and staples walk down slopes that they should stick on (docs/dem-engines.md:
     at 2 time steps, ratio 0.55 creeps at 140 um/s on 15 degrees, 0.6 at 4e-5 um/s).
@@ -111,6 +123,7 @@ class EngineSettings:
     tolerance: float = 1e-10
     impedance: float = 0.99
     min_dampratio: float = 0.6
+    geometry: str = "capsules"
 
     def validate(self) -> None:
         def bad(name, allowed):
@@ -128,6 +141,8 @@ class EngineSettings:
                 bad(name, f"in [{lo:g}, {hi:g}]")
         if not (isinstance(self.impedance, (int, float)) and 0.5 <= self.impedance < 1.0):
             bad("impedance", "in [0.5, 1)")
+        if self.geometry not in GEOMETRIES:
+            bad("geometry", f"one of {', '.join(GEOMETRIES)}")
 
     def dt(self, f: float) -> float:
         """Time step (s) at plate frequency ``f`` (Hz)."""
@@ -271,8 +286,8 @@ def build_mjcf(spec: ColumnSpec, poses: Poses, settings: EngineSettings, tube_he
 
     ``tube_height`` > 0 adds the tube (walls from the plate's top to that height, m).
     """
-    check_spec(spec)
     settings.validate()
+    check_spec(spec, settings)
     shape = spec.shape
     mp = mass_properties(shape, spec.material.density)
     dt = settings.dt(spec.f)
@@ -286,7 +301,12 @@ def build_mjcf(spec: ColumnSpec, poses: Poses, settings: EngineSettings, tube_he
     I = mp.inertia
     inertial = (f'<inertial pos="0 0 0" mass="{mp.mass:.12g}" fullinertia="{I[0, 0]:.12g} {I[1, 1]:.12g} '
                 f'{I[2, 2]:.12g} {I[0, 1]:.12g} {I[0, 2]:.12g} {I[1, 2]:.12g}"/>')
-    capsules = "".join(f'<geom type="capsule" size="{r:.12g}" fromto="{_f(a)} {_f(b)}"/>' for a, b in shape.segments)
+    if settings.geometry == "spheres":
+        from ..liggghts.clump import clump_spheres
+
+        capsules = "".join(f'<geom type="sphere" size="{c[3]:.12g}" pos="{_f(c[:3])}"/>' for c in clump_spheres(spec))
+    else:
+        capsules = "".join(f'<geom type="capsule" size="{r:.12g}" fromto="{_f(a)} {_f(b)}"/>' for a, b in shape.segments)
     plate_mass = PLATE_MASS_RATIO * mp.mass
     hw = spec.plate_half_width
     lines = [
