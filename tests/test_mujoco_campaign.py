@@ -52,6 +52,7 @@ def test_the_engine_settings_name_the_runs(tmp_path):
     assert other.engine_options().settings.iterations == 30
     spheres = CampaignSpec.from_toml(write(tmp_path, MUJOCO, SET + '[engine_settings]\ngeometry = "spheres"\n', name="d"))
     assert spheres.engine_options().settings.geometry == "spheres"
+    assert "mujoco geometry=spheres" in spheres.settings() and "mujoco iterations=30" in other.settings()
     assert [r.run_dir(tmp_path) for r in expand(spheres) if r.kind == "collapse"] != dirs[0]
 
 

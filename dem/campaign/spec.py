@@ -224,7 +224,8 @@ class CampaignSpec:
             parts.append(f"collapse {k}={v:g}" if isinstance(v, float) else f"collapse {k}={v}")
         if self.engine != "liggghts":
             parts.append(f"engine {self.engine}")
-            parts += [f"{self.engine} {k}={v:g}" for k, v in sorted(self.engine_settings.items())]
+            parts += [f"{self.engine} {k}={v:g}" if isinstance(v, (int, float)) else f"{self.engine} {k}={v}"
+                      for k, v in sorted(self.engine_settings.items())]
         return ", ".join(parts)
 
 
