@@ -29,11 +29,14 @@ from ..liggghts.runner import LiggghtsOutputError
 from ..liggghts.specs import ColumnSpec, Material
 from ..liggghts.stage import StageInput, period_steps
 from ..store import RunDir
-from .driver import ENGINE, IMPORT, SERIES, CollapseInput, read_engine
+from .checkpoint import remove_checkpoints
+from .coulomb import shares
+from .driver import CONTACTS, ENGINE, IMPORT, SERIES, CollapseInput, read_engine, reset_outputs
+from .frames import PVD
 from .model import PARAM_STATUS, EngineSettings, check_spec
 
 #: The outputs that must stand beside a MuJoCo collapse's result.json for it to be done.
-MUJOCO_COLLAPSE_OUTPUTS = ("h.csv", ENGINE)
+MUJOCO_COLLAPSE_OUTPUTS = ("h.csv", CONTACTS, PVD, ENGINE)
 #: Settling in the tube after the import (s), and the relaxation's steps within it.
 T_SETTLE = 0.05
 RELAX_STEPS = 200
@@ -51,8 +54,10 @@ class MujocoCollapseResult(CollapseResult):
     engine's own: ``engine`` ("mujoco"), ``settings`` (EngineSettings as a dict), ``overlaps``
     (penetrations over the capsule radius at the import, after the relaxation and after the
     settling, :func:`dem.mujoco.driver.overlaps`), ``h0_prep`` (the preparation's mean body
-    centroid height, m), ``settle_seconds`` (s in the tube before the vibration) and
-    ``cpu_seconds`` (the engine process's)."""
+    centroid height, m), ``settle_seconds`` (s in the tube before the vibration),
+    ``cpu_seconds`` (the engine's, over the attempts that made the trajectory) and ``coulomb``
+    (over the vibration's chunk ends, :mod:`dem.mujoco.coulomb`: for "staple" and "plate"
+    contacts, the contacts counted and the shares of them at and above the Coulomb limit)."""
 
     required = MUJOCO_COLLAPSE_OUTPUTS
 
@@ -62,6 +67,7 @@ class MujocoCollapseResult(CollapseResult):
     h0_prep: float | None = None
     settle_seconds: float | None = None
     cpu_seconds: float | None = None
+    coulomb: dict | None = None
 
 
 def engine_spec(spec: ColumnSpec) -> ColumnSpec:
@@ -151,12 +157,13 @@ class MujocoCollapse(Collapse):
     # the three steps
     def write_input(self, run: RunDir) -> StageInput:
         """``input.json``: the spec, the poses fitted to the preparation's column.vtu, the settings
-        and the protocol (the LIGGGHTS collapse's ramp and record length, in whole periods)."""
+        and the protocol (the LIGGGHTS collapse's ramp and record length, in whole periods; frames
+        every ``dump_periods``).  An earlier attempt's outputs are removed, and its checkpoints and
+        frames too unless it simulated the same input (the engine then resumes from them)."""
         from postprocess.vtk import read_frame
 
         spec = self.model_spec
-        for name in (IMPORT, SERIES, ENGINE, "h.csv"):  # an earlier attempt's: none may be taken for this one's
-            (run.path / name).unlink(missing_ok=True)
+        (run.path / "h.csv").unlink(missing_ok=True)  # an earlier attempt's: it may not be taken for this one's
         frame = read_frame(self.prep_dir / "column.vtu")
         template = clump_spheres(self.prep_spec)[:, :3]
         _, pos, quat, rms = fit_poses(frame.points, frame.atom_id, frame.body, template)
@@ -168,11 +175,13 @@ class MujocoCollapse(Collapse):
         chunks = math.ceil(period_steps(spec, ramp + self.t_collapse) / (spec.chunk_periods * spec.steps_per_period))
         periods = chunks * spec.chunk_periods
         tube_height = float(pos[:, 2].max()) + spec.w
-        CollapseInput(spec=spec.normalised(), positions=pos.tolist(), quaternions=quat.tolist(),
-                      settings=asdict(self.settings), gamma=float(self.gamma), ramp=ramp, periods=periods,
-                      chunk_periods=spec.chunk_periods, stop_fraction=spec.stop_fraction,
-                      t_settle=float(self.t_settle), relax_steps=self.relax_steps,
-                      tube_height=tube_height).write(run.path)
+        inp = CollapseInput(spec=spec.normalised(), positions=pos.tolist(), quaternions=quat.tolist(),
+                            settings=asdict(self.settings), gamma=float(self.gamma), ramp=ramp, periods=periods,
+                            chunk_periods=spec.chunk_periods, stop_fraction=spec.stop_fraction,
+                            t_settle=float(self.t_settle), relax_steps=self.relax_steps,
+                            tube_height=tube_height, dump_periods=int(self.dump_periods))
+        reset_outputs(run.path, inp)
+        inp.write(run.path)
         return StageInput("input.json", reading={"ramp": ramp, "periods": periods})
 
     def execute(self, run: RunDir, written: StageInput, exe: str | None = None) -> None:
@@ -193,13 +202,15 @@ class MujocoCollapse(Collapse):
         return read_mujoco_collapse(run.path, self.prep, written.reading["ramp"], written.reading["periods"])
 
     def finish(self, run: RunDir) -> None:
-        """Nothing to remove: the engine writes no restarts."""
+        """The run is whole and recorded: its checkpoints are of no more use."""
+        remove_checkpoints(run.path)
 
 
 def read_mujoco_collapse(run_dir, prep: PreparationResult, ramp: float, periods: int) -> MujocoCollapseResult:
-    """Read a finished MuJoCo collapse (engine.json, h_series.csv, import.json), write ``h.csv``
-    (the LIGGGHTS collapse's columns: t, h_over_h0 (period means), h_phase_over_h0, bodies; lost
-    bodies count as height 0) and fit it as the LIGGGHTS collapse is fitted."""
+    """Read a finished MuJoCo collapse (engine.json, h_series.csv, import.json, contacts.csv),
+    write ``h.csv`` (the LIGGGHTS collapse's columns: t, h_over_h0 (period means),
+    h_phase_over_h0, bodies; lost bodies count as height 0), fit it as the LIGGGHTS collapse is
+    fitted and add the shares of contacts at the Coulomb limit (:func:`dem.mujoco.coulomb.shares`)."""
     import pandas as pd
 
     from postprocess.collapse import collapse_fit
@@ -233,10 +244,11 @@ def read_mujoco_collapse(run_dir, prep: PreparationResult, ramp: float, periods:
                                                "tau_censored", "series")},
         "phi_f": prep.phi_f, "bodies": prep.bodies, "lost_bodies": n0 - int(rows["bodies"].iloc[-1]),
         "N_mean_dem": prep.N_mean_dem, "h0": h0, "sim_seconds": engine["sim_seconds"],
-        "stopped_early": engine["periods"] < periods, "resumed_from": [], "run_dir": str(run_dir),
+        "stopped_early": engine["periods"] < periods, "resumed_from": engine.get("resumed_from", []),
+        "run_dir": str(run_dir),
         "engine": "mujoco", "settings": inp["settings"], "overlaps": io.read_json(run_dir / IMPORT),
         "h0_prep": prep.centroid_height, "settle_seconds": engine["settle_seconds"],
-        "cpu_seconds": engine["cpu_seconds"],
+        "cpu_seconds": engine["cpu_seconds"], "coulomb": shares(pd.read_csv(run_dir / CONTACTS)),
     }
     return MujocoCollapseResult.from_json(record)
 
