@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -86,8 +87,8 @@ def write_checkpoint(run_dir, ck: Checkpoint) -> Path:
 
 
 def read_checkpoint(path) -> Checkpoint:
-    """A checkpoint file's content; ValueError (or OSError) when it is damaged."""
-    with np.load(path, allow_pickle=False) as z:
+    """A checkpoint file's content; ValueError, OSError, KeyError or BadZipFile when it is damaged."""
+    with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:  # a damaged file is closed too
         meta = json.loads(bytes(z["meta"]).decode())
         state, series, contacts = z["state"], z["series"], z["contacts"]
     series_rows = [(int(p), float(t), float(h), int(n), float(m)) for p, t, h, n, m in series]
@@ -107,7 +108,7 @@ def latest_checkpoint(run_dir, digest: str) -> Checkpoint | None:
     for period in reversed(checkpoint_periods(run_dir)):
         try:
             ck = read_checkpoint(checkpoint_path(run_dir, period))
-        except (OSError, ValueError, KeyError, TypeError, EOFError):
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile):
             continue
         if ck.digest == digest and ck.period == period:
             return ck

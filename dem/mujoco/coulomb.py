@@ -49,7 +49,9 @@ class ContactForces:
         return np.hypot(self.tangential[:, 0], self.tangential[:, 1]) / (self.mu * self.normal)
 
     def world_total(self) -> np.ndarray:
-        """The sum of the contacts' forces in world axes (N)."""
+        """The sum of the contacts' forces in world axes (N), each as its contact frame orients it
+        (MuJoCo's normal points from the contact's first geom to its second: for a staple on the
+        plate, the force with which the staple presses on the plate)."""
         f = np.column_stack([self.normal, self.tangential])
         return np.einsum("ni,nij->j", f, self.frame)
 
