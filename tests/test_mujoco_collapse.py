@@ -206,3 +206,70 @@ def test_sigterm_ends_the_engine_process_without_a_finished_record(tmp_path):
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=30) == 128 + signal.SIGTERM
     assert not (tmp_path / ENGINE).exists() and not (tmp_path / SERIES).exists()
+
+
+@pytest.mark.liggghts
+@pytest.mark.slow
+def test_the_record_counts_the_contacts_at_the_coulomb_limit_and_keeps_no_checkpoint(prepared_and_collapsed):
+    spec, prep, res = prepared_and_collapsed
+    run = Path(res.run_dir)
+    for kind in ("staple", "plate"):
+        c = res.coulomb[kind]
+        assert c["contacts"] > 0 and 0 <= c["at_limit_share"] <= 1
+        assert c["above_limit_share"] <= 0.01  # the elliptic cone: none beyond the limit but for the tolerance
+    assert not list(run.glob("checkpoint.*.npz"))
+    from postprocess.vtk import read_frame
+
+    frames = sorted(run.glob("frames/f_*.vtu"), key=lambda p: int(p.stem[2:]))
+    assert [int(p.stem[2:]) for p in frames] == list(range(0, int(round(res.sim_seconds * spec.f)) + 1, 10))
+    assert read_frame(frames[-1]).n_bodies == prep.bodies and (run / "frames.pvd").exists()
+
+
+@pytest.mark.liggghts
+@pytest.mark.slow
+def test_an_interrupted_stage_resumes_from_its_checkpoint_to_the_same_series(prepared_and_collapsed, monkeypatch):
+    """The stage's second attempt keeps the first's checkpoints (the same input; checkpoint_every
+    aside) and the engine resumes from them: the same h.csv as the uninterrupted collapse."""
+    from dem.mujoco import driver
+
+    spec, prep, res = prepared_and_collapsed
+    write_input = MujocoCollapse.write_input
+
+    def often(self, run):  # a checkpoint every chunk (the default, 2 s, exceeds this record)
+        written = write_input(self, run)
+        inp = CollapseInput.read(run.path)
+        from dataclasses import replace
+
+        replace(inp, checkpoint_every=1 / spec.f).write(run.path)
+        return written
+
+    class Cut(Exception):
+        pass
+
+    def cut_after_the_first(run_dir, ck):
+        write(run_dir, ck)
+        raise Cut(ck.period)
+
+    write = driver.write_checkpoint
+    in_process = lambda self, run, written, exe=None: driver.run_collapse(run.path)  # noqa: E731
+    stage = MujocoCollapse(prep.run_dir, spec, 2.5, T_COLLAPSE, collapse_set=SET,
+                           settings=EngineSettings(iterations=99))  # a run of its own
+    with monkeypatch.context() as m:
+        m.setattr(MujocoCollapse, "write_input", often)
+        m.setattr(MujocoCollapse, "execute", in_process)
+        m.setattr(driver, "write_checkpoint", cut_after_the_first)
+        with pytest.raises(Cut) as cut:
+            stage.run()
+    period = cut.value.args[0]
+    run = stage.run_dir().path
+    assert [p.name for p in run.glob("checkpoint.*.npz")] == [f"checkpoint.{period}.npz"]
+    monkeypatch.setattr(MujocoCollapse, "execute", in_process)
+    again = stage.run()  # checkpoint_every back at its default: the same input, so it resumes
+    assert again.resumed_from == [period] and not list(run.glob("checkpoint.*.npz"))
+    straight = MujocoCollapse(prep.run_dir, spec, 2.5, T_COLLAPSE, collapse_set=SET,
+                              settings=EngineSettings(iterations=99))
+    resumed = {name: (run / name).read_bytes() for name in ("h.csv", "contacts.csv")}
+    shutil.rmtree(run)
+    fresh = straight.run()
+    assert fresh.resumed_from == [] and fresh.h0 == again.h0
+    assert {name: (run / name).read_bytes() for name in resumed} == resumed
