@@ -2,7 +2,8 @@
 
 The collapse stage (:class:`dem.mujoco.collapse.MujocoCollapse`) runs this as a subprocess with
 the run directory as its working directory.  Bad input: a one-line error, exit status 2.
-SIGTERM or Ctrl-C end it with status 143 or 130 and no engine.json (the run is not done).
+SIGTERM or Ctrl-C end it with status 143 or 130 and no engine.json (the run is not done; run
+again, it resumes from its newest checkpoint).
 """
 from __future__ import annotations
 

@@ -5,9 +5,10 @@
 poses to the preparation's final frame (``column.vtu``, :func:`~dem.liggghts.poses.fit_poses`)
 and writes ``input.json``; ``execute`` runs ``python -m dem.mujoco RUN_DIR`` there
 (:mod:`dem.mujoco.driver`: relaxation and settling in the tube, the tube taken away, the plate
-vibrated after the LIGGGHTS collapse's ramp); ``read_results`` writes ``h.csv`` with the LIGGGHTS
-collapse's columns, fits it as the LIGGGHTS collapse does and returns a
-:class:`MujocoCollapseResult`.  The engine and its settings name the run:
+vibrated after the LIGGGHTS collapse's ramp; checkpoints, from which a run that is started again
+on the same input resumes; frames; contacts at the Coulomb limit); ``read_results`` writes
+``h.csv`` with the LIGGGHTS collapse's columns, fits it as the LIGGGHTS collapse does and returns
+a :class:`MujocoCollapseResult`; ``finish`` removes the checkpoints.  The engine and its settings name the run:
 ``collapse-mujoco-g{gamma}-{hash}``, hashed over the LIGGGHTS collapse's parameters plus
 ``{"engine": "mujoco", "settings": ..., "t_settle": ...}``.
 """
