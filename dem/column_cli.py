@@ -191,7 +191,7 @@ def run(args) -> int:
 
             futures = [pool.submit(mujoco_collapse, prep.run_dir, spec, g, args.t_collapse, collapse_set,
                                    options.settings, options.t_settle, options.relax_steps, args.timeout,
-                                   on_wait=waiting_note)
+                                   on_wait=waiting_note, checkpoint_every=args.checkpoint_every)
                        for g in gammas]
         try:
             results = [fut.result() for fut in futures]

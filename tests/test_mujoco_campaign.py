@@ -142,3 +142,22 @@ def test_a_mujoco_campaign_runs_its_collapses_on_the_liggghts_packings(tmp_path)
     assert again.returncode == 0
     assert sorted(p.name for p in collapses[0].path.parent.glob("collapse-*")) == sorted(
         r.path.name for r in collapses)
+
+
+def test_an_unfinished_mujoco_run_says_where_it_resumes_and_packs_its_two_newest_checkpoints(tmp_path):
+    from dem import io
+    from dem.campaign.transfer import run_files
+    from dem.mujoco.checkpoint import checkpoint_note
+
+    run = tmp_path / "collapse-mujoco-g2.000-0123456789abcdef"
+    run.mkdir()
+    assert checkpoint_note(run) == ""
+    io.write_json(run / "input.json", {"spec": {"f": 30.0}, "periods": 610})
+    for period in (60, 120, 180):
+        (run / f"checkpoint.{period}.npz").write_bytes(b"state")
+    assert checkpoint_note(run) == "checkpoint at 6.0 of 20.3 s"
+    packed = {p.name for p in run_files(run)}
+    assert {"checkpoint.120.npz", "checkpoint.180.npz", "input.json"} <= packed
+    assert "checkpoint.60.npz" not in packed
+    io.write_json(run / "result.json", {"done": True})  # a finished run keeps none
+    assert not any(name.startswith("checkpoint.") for name in (p.name for p in run_files(run)))

@@ -99,11 +99,20 @@ def campaign_status(spec: CampaignSpec, root) -> list[dict]:
             state = RunDir(d).state()
             if prep_state["state"] == "failed" and state["state"] == "pending":
                 state = {"state": "failed", "reason": "its preparation failed", "run_dir": str(d)}
-            elif state["state"] != "done" and (note := checkpoint_note(d)):  # where a rerun resumes
+            elif state["state"] != "done" and (note := run_checkpoint_note(run, d)):  # where a rerun resumes
                 state = {**state, "reason": "; ".join(filter(None, (state["reason"], note)))}
             rows.append({"kind": "collapse", "shape": run.shape, "lw": run.lw, "replica": run.replica,
                          "gamma": run.gamma, **state})
     return rows
+
+
+def run_checkpoint_note(run, run_dir) -> str:
+    """Where a collapse resumes from, as its engine's checkpoints say ("" when it holds none)."""
+    if run.engine == "mujoco":
+        from ..mujoco.checkpoint import checkpoint_note as mujoco_note
+
+        return mujoco_note(run_dir)
+    return checkpoint_note(run_dir)
 
 
 def format_status(rows: list[dict]) -> str:

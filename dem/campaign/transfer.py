@@ -52,7 +52,9 @@ def _checkpoint_step(path: Path) -> int:
 def run_files(run_dir: Path, frames: bool = False) -> list[Path]:
     """The files of one run directory that a packed store holds (its sub-runs excluded)."""
     finished = (run_dir / RESULT).is_file()
-    checkpoints = sorted(run_dir.glob("checkpoint.*.restart"), key=_checkpoint_step)
+    # LIGGGHTS's restarts (checkpoint.<step>.restart) or MuJoCo's states (checkpoint.<period>.npz)
+    checkpoints = sorted([*run_dir.glob("checkpoint.*.restart"), *run_dir.glob("checkpoint.*.npz")],
+                         key=_checkpoint_step)
     kept = set() if finished else set(checkpoints[-2:])
     out = []
     for p in sorted(run_dir.iterdir()):

@@ -5,9 +5,10 @@
 poses to the preparation's final frame (``column.vtu``, :func:`~dem.liggghts.poses.fit_poses`)
 and writes ``input.json``; ``execute`` runs ``python -m dem.mujoco RUN_DIR`` there
 (:mod:`dem.mujoco.driver`: relaxation and settling in the tube, the tube taken away, the plate
-vibrated after the LIGGGHTS collapse's ramp); ``read_results`` writes ``h.csv`` with the LIGGGHTS
-collapse's columns, fits it as the LIGGGHTS collapse does and returns a
-:class:`MujocoCollapseResult`.  The engine and its settings name the run:
+vibrated after the LIGGGHTS collapse's ramp; checkpoints, from which a run that is started again
+on the same input resumes; frames; contacts at the Coulomb limit); ``read_results`` writes
+``h.csv`` with the LIGGGHTS collapse's columns, fits it as the LIGGGHTS collapse does and returns
+a :class:`MujocoCollapseResult`; ``finish`` removes the checkpoints.  The engine and its settings name the run:
 ``collapse-mujoco-g{gamma}-{hash}``, hashed over the LIGGGHTS collapse's parameters plus
 ``{"engine": "mujoco", "settings": ..., "t_settle": ...}``.
 """
@@ -30,10 +31,13 @@ from ..liggghts.runner import LiggghtsOutputError
 from ..liggghts.specs import ColumnSpec, Material, with_collapse_set
 from ..liggghts.stage import StageInput, period_steps
 from ..store import RunDir
-from .driver import ENGINE, IMPORT, SERIES, CollapseInput, read_engine
+from .checkpoint import remove_checkpoints
+from .coulomb import shares
+from .driver import CHECKPOINT_EVERY, CONTACTS, ENGINE, IMPORT, SERIES, CollapseInput, read_engine, reset_outputs
 from .model import PARAM_STATUS, SPHERE_CHAIN_PARAMS, EngineSettings, check_spec
 
-#: The outputs that must stand beside a MuJoCo collapse's result.json for it to be done.
+#: The outputs that must stand beside a MuJoCo collapse's result.json for it to be done (contacts.csv
+#: and frames.pvd are written too, but runs made before them stay done without them).
 MUJOCO_COLLAPSE_OUTPUTS = ("h.csv", ENGINE)
 #: Settling in the tube after the import (s), and the relaxation's steps within it.
 T_SETTLE = 0.05
@@ -55,8 +59,10 @@ class MujocoCollapseResult(CollapseResult):
     engine's own: ``engine`` ("mujoco"), ``settings`` (EngineSettings as a dict), ``overlaps``
     (penetrations over the capsule radius at the import, after the relaxation and after the
     settling, :func:`dem.mujoco.driver.overlaps`), ``h0_prep`` (the preparation's mean body
-    centroid height, m), ``settle_seconds`` (s in the tube before the vibration) and
-    ``cpu_seconds`` (the engine process's)."""
+    centroid height, m), ``settle_seconds`` (s in the tube before the vibration),
+    ``cpu_seconds`` (the engine's, over the attempts that made the trajectory) and ``coulomb``
+    (over the vibration's chunk ends, :mod:`dem.mujoco.coulomb`: for "staple" and "plate"
+    contacts, the contacts counted and the shares of them at and above the Coulomb limit)."""
 
     required = MUJOCO_COLLAPSE_OUTPUTS
 
@@ -66,6 +72,7 @@ class MujocoCollapseResult(CollapseResult):
     h0_prep: float | None = None
     settle_seconds: float | None = None
     cpu_seconds: float | None = None
+    coulomb: dict | None = None
 
 
 def engine_spec(spec: ColumnSpec, settings: EngineSettings | None = None) -> ColumnSpec:
@@ -222,16 +229,18 @@ class MujocoCollapse(Collapse):
     one MuJoCo honours with static friction, <= 0.34 at the default settings); the tube is taken
     away at once, after ``t_settle`` s in it (``relax_steps`` of relaxation first).
     ``settings``: the engine's (:class:`EngineSettings`); ``timeout``: wall seconds for the engine
-    process (None: none).
+    process (None: none); ``checkpoint_every``: simulated seconds between the engine's checkpoints
+    (0: none), from which an interrupted run resumes to the same trajectory.
     """
 
     record = MujocoCollapseResult
 
     def __init__(self, prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None,
                  collapse_set: dict | None = None, settings: EngineSettings | None = None,
-                 t_settle: float = T_SETTLE, relax_steps: int = RELAX_STEPS, timeout: float | None = None):
-        super().__init__(prep_dir, spec, gamma, t_collapse, collapse_set=collapse_set, checkpoint_every=0,
-                         timeout=timeout)
+                 t_settle: float = T_SETTLE, relax_steps: int = RELAX_STEPS, timeout: float | None = None,
+                 checkpoint_every: float = CHECKPOINT_EVERY):
+        super().__init__(prep_dir, spec, gamma, t_collapse, collapse_set=collapse_set,
+                         checkpoint_every=checkpoint_every, timeout=timeout)
         self.settings = EngineSettings() if settings is None else settings
         self.t_settle = t_settle
         self.relax_steps = relax_steps
@@ -275,12 +284,13 @@ class MujocoCollapse(Collapse):
     # the three steps
     def write_input(self, run: RunDir) -> StageInput:
         """``input.json``: the spec, the poses fitted to the preparation's column.vtu, the settings
-        and the protocol (the LIGGGHTS collapse's ramp and record length, in whole periods)."""
+        and the protocol (the LIGGGHTS collapse's ramp and record length, in whole periods; frames
+        every ``dump_periods``).  An earlier attempt's outputs are removed, and its checkpoints and
+        frames too unless it simulated the same input (the engine then resumes from them)."""
         from postprocess.vtk import read_frame
 
         spec = self.model_spec
-        for name in (IMPORT, SERIES, ENGINE, "h.csv"):  # an earlier attempt's: none may be taken for this one's
-            (run.path / name).unlink(missing_ok=True)
+        (run.path / "h.csv").unlink(missing_ok=True)  # an earlier attempt's: it may not be taken for this one's
         frame = read_frame(self.prep_dir / "column.vtu")
         template = clump_spheres(self.prep_spec)[:, :3]
         _, pos, quat, rms = fit_poses(frame.points, frame.atom_id, frame.body, template)
@@ -292,11 +302,14 @@ class MujocoCollapse(Collapse):
         chunks = math.ceil(period_steps(spec, ramp + self.t_collapse) / (spec.chunk_periods * spec.steps_per_period))
         periods = chunks * spec.chunk_periods
         tube_height = float(pos[:, 2].max()) + spec.w
-        CollapseInput(spec=spec.normalised(), positions=pos.tolist(), quaternions=quat.tolist(),
-                      settings=asdict(self.settings), gamma=float(self.gamma), ramp=ramp, periods=periods,
-                      chunk_periods=spec.chunk_periods, stop_fraction=spec.stop_fraction,
-                      t_settle=float(self.t_settle), relax_steps=self.relax_steps,
-                      tube_height=tube_height).write(run.path)
+        inp = CollapseInput(spec=spec.normalised(), positions=pos.tolist(), quaternions=quat.tolist(),
+                            settings=asdict(self.settings), gamma=float(self.gamma), ramp=ramp, periods=periods,
+                            chunk_periods=spec.chunk_periods, stop_fraction=spec.stop_fraction,
+                            t_settle=float(self.t_settle), relax_steps=self.relax_steps,
+                            tube_height=tube_height, dump_periods=int(self.dump_periods),
+                            checkpoint_every=float(self.checkpoint_every))
+        reset_outputs(run.path, inp)
+        inp.write(run.path)
         return StageInput("input.json", reading={"ramp": ramp, "periods": periods})
 
     def execute(self, run: RunDir, written: StageInput, exe: str | None = None) -> None:
@@ -317,13 +330,15 @@ class MujocoCollapse(Collapse):
         return read_mujoco_collapse(run.path, self.prep, written.reading["ramp"], written.reading["periods"])
 
     def finish(self, run: RunDir) -> None:
-        """Nothing to remove: the engine writes no restarts."""
+        """The run is whole and recorded: its checkpoints are of no more use."""
+        remove_checkpoints(run.path)
 
 
 def read_mujoco_collapse(run_dir, prep: PreparationResult, ramp: float, periods: int) -> MujocoCollapseResult:
-    """Read a finished MuJoCo collapse (engine.json, h_series.csv, import.json), write ``h.csv``
-    (the LIGGGHTS collapse's columns: t, h_over_h0 (period means), h_phase_over_h0, bodies; lost
-    bodies count as height 0) and fit it as the LIGGGHTS collapse is fitted."""
+    """Read a finished MuJoCo collapse (engine.json, h_series.csv, import.json, contacts.csv),
+    write ``h.csv`` (the LIGGGHTS collapse's columns: t, h_over_h0 (period means),
+    h_phase_over_h0, bodies; lost bodies count as height 0), fit it as the LIGGGHTS collapse is
+    fitted and add the shares of contacts at the Coulomb limit (:func:`dem.mujoco.coulomb.shares`)."""
     import pandas as pd
 
     from postprocess.collapse import collapse_fit
@@ -357,10 +372,11 @@ def read_mujoco_collapse(run_dir, prep: PreparationResult, ramp: float, periods:
                                                "tau_censored", "series")},
         "phi_f": prep.phi_f, "bodies": prep.bodies, "lost_bodies": n0 - int(rows["bodies"].iloc[-1]),
         "N_mean_dem": prep.N_mean_dem, "h0": h0, "sim_seconds": engine["sim_seconds"],
-        "stopped_early": engine["periods"] < periods, "resumed_from": [], "run_dir": str(run_dir),
+        "stopped_early": engine["periods"] < periods, "resumed_from": engine.get("resumed_from", []),
+        "run_dir": str(run_dir),
         "engine": "mujoco", "settings": inp["settings"], "overlaps": io.read_json(run_dir / IMPORT),
         "h0_prep": prep.centroid_height, "settle_seconds": engine["settle_seconds"],
-        "cpu_seconds": engine["cpu_seconds"],
+        "cpu_seconds": engine["cpu_seconds"], "coulomb": shares(pd.read_csv(run_dir / CONTACTS)),
     }
     return MujocoCollapseResult.from_json(record)
 
@@ -368,8 +384,8 @@ def read_mujoco_collapse(run_dir, prep: PreparationResult, ramp: float, periods:
 def mujoco_collapse(prep_dir, spec: ColumnSpec, gamma: float, t_collapse: float | None = None,
                     collapse_set: dict | None = None, settings: EngineSettings | None = None,
                     t_settle: float = T_SETTLE, relax_steps: int = RELAX_STEPS, timeout: float | None = None,
-                    on_wait=None) -> MujocoCollapseResult:
+                    on_wait=None, checkpoint_every: float = CHECKPOINT_EVERY) -> MujocoCollapseResult:
     """Collapse the LIGGGHTS-prepared column in ``prep_dir`` at ``gamma`` in MuJoCo; the result record
     (see :class:`MujocoCollapse`)."""
     return MujocoCollapse(prep_dir, spec, gamma, t_collapse, collapse_set, settings, t_settle, relax_steps,
-                          timeout).run(on_wait=on_wait)
+                          timeout, checkpoint_every).run(on_wait=on_wait)
