@@ -290,3 +290,40 @@ def test_shares_add_the_rows_up_by_kind():
     out = shares(rows)
     assert out["staple"] == {"contacts": 40, "at_limit_share": 0.2, "above_limit_share": 0.025}
     assert out["plate"] == {"contacts": 4, "at_limit_share": 0.25, "above_limit_share": 0.0}
+
+
+# ------------------------------------------------------------------ imports that cannot be packings
+def test_a_staple_through_the_tube_wall_is_found_and_passes_through_it(tmp_path):
+    import mujoco
+
+    from dem.mujoco.model import Poses, exempt_from_tube
+
+    spec = column_spec(0.4, seed=3, restitution=0.25, tube_diameter=0.018)
+    R, r = spec.tube_diameter / 2, spec.D / 2
+    inside = [0.0, 0.0, 0.004]
+    # a staple whose backbone ends 1.5 r beyond the wall's inner face (LIGGGHTS's mesh let it through)
+    end = max(abs(a[0]) for seg in spec.shape.segments for a in seg)
+    through = [R - end + 1.5 * r, 0.0, 0.012]
+    poses = Poses([inside, through], [[1, 0, 0, 0], [1, 0, 0, 0]])
+    sm = build_model(spec, poses, SETTINGS, tube_height=0.03)
+    data = mujoco.MjData(sm.model)
+    assert driver.tube_crossers(sm, data) == [1]
+    exempt_from_tube(sm, [1])
+    mujoco.mj_forward(sm.model, data)
+    staple = sm.staple_of_geom()
+    names = [sm.model.geom(g).name for g in range(sm.model.ngeom)]
+    touching = {(int(staple[a]), names[b][:4]) for a, b in (data.contact[i].geom for i in range(data.ncon))
+                if staple[a] >= 0} | {(int(staple[b]), names[a][:4]) for a, b in
+                                      (data.contact[i].geom for i in range(data.ncon)) if staple[b] >= 0}
+    assert not any(name == "tube" for _, name in touching)
+    assert driver.tube_crossers(sm, data) == []
+
+
+def test_an_import_left_overlapping_fails_the_run():
+    fine = {"settled": {"staple": {"max_over_r": 0.01}, "wall": {"max_over_r": 0.02}}}
+    driver.check_import("run", fine)
+    for kind in ("staple", "wall"):
+        bad = json.loads(json.dumps(fine))
+        bad["settled"][kind]["max_over_r"] = 1.9
+        with pytest.raises(RuntimeError, match=f"{kind} overlaps of 1.9 r"):
+            driver.check_import("run", bad)

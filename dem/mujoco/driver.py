@@ -47,7 +47,7 @@ from . import coulomb
 from .checkpoint import (Checkpoint, checkpoint_path, checkpoint_periods, input_digest, latest_checkpoint,
                          remove_checkpoints, write_checkpoint)
 from .frames import PVD, frame_path, remove_frames, write_collection, write_frame
-from .model import TUBE_WALLS, EngineSettings, PlateDrive, Poses, StapleModel, build_model, step
+from .model import TUBE_WALLS, exempt_from_tube, EngineSettings, PlateDrive, Poses, StapleModel, build_model, step
 
 INPUT = "input.json"
 IMPORT = "import.json"
@@ -217,6 +217,45 @@ def _write_contacts(run_dir: Path, rows: list) -> None:
     io.write_csv(run_dir / CONTACTS, frame)
 
 
+#: A staple that the imported tube's walls overlap deeper than this (over the capsule radius) crosses
+#: the wall: LIGGGHTS's mesh wall let one of its spheres through (an arm tip beyond the wall).  The
+#: soft push-out cannot resolve it (it would trap the staple in the wall), so it does not touch the tube.
+CROSSING_DEPTH = 0.5
+#: The largest overlap (over the capsule radius) that the import may leave after the settling.
+IMPORT_OVERLAP_LIMIT = 0.1
+#: A pile whose mean height exceeds this many h0 has blown up: the run fails.
+BLOWUP_HEIGHT = 3.0
+
+
+def tube_crossers(sm, data) -> list[int]:
+    """The staples that cross the tube's walls in the imported column (contacts with the tube deeper
+    than :data:`CROSSING_DEPTH` r, after ``mj_forward``), sorted."""
+    import mujoco
+
+    mujoco.mj_forward(sm.model, data)
+    staple = sm.staple_of_geom()
+    names = [sm.model.geom(g).name for g in range(sm.model.ngeom)]
+    r = sm.spec.shape.D / 2
+    out = set()
+    for i in range(data.ncon):
+        c = data.contact[i]
+        g1, g2 = c.geom
+        for a, b in ((g1, g2), (g2, g1)):
+            if staple[a] >= 0 and names[b].startswith("tube") and -c.dist > CROSSING_DEPTH * r:
+                out.add(int(staple[a]))
+    return sorted(out)
+
+
+def check_import(run_dir, record: dict) -> None:
+    """Fail the run (RuntimeError) when the settling left overlaps above :data:`IMPORT_OVERLAP_LIMIT` r:
+    the imported column is not a packing of these staples."""
+    for kind in ("staple", "wall"):
+        worst = record["settled"][kind]["max_over_r"]
+        if worst > IMPORT_OVERLAP_LIMIT:
+            raise RuntimeError(f"{run_dir}: the import left {kind} overlaps of {worst:.3g} r after the settling "
+                               f"(at most {IMPORT_OVERLAP_LIMIT:g} r): the column does not import")
+
+
 def run_collapse(run_dir) -> dict:
     """Simulate the collapse that ``run_dir``'s input.json describes, from its newest checkpoint
     of this input if it holds one; write its outputs; engine.json's record."""
@@ -230,6 +269,8 @@ def run_collapse(run_dir) -> dict:
     poses = Poses(np.array(inp.positions), np.array(inp.quaternions))
     sm = build_model(spec, poses, settings, tube_height=inp.tube_height)
     model, data = sm.model, mujoco.MjData(sm.model)
+    crossers = tube_crossers(sm, data)
+    exempt_from_tube(sm, crossers)
     drive = PlateDrive.at_gamma(inp.gamma, spec.f, inp.ramp)
     drive_state = (drive.amplitude, drive.f, drive.ramp_time)
     digest = inp.digest()
@@ -244,6 +285,8 @@ def run_collapse(run_dir) -> dict:
         remove_frames(run_dir)
         mujoco.mj_forward(model, data)
         record, relax, settle = _prepare(sm, data, inp)
+        record["tube_crossers"] = crossers
+        check_import(run_dir, record)
         _remove_tube(sm)
         data.time = 0.0  # the vibration's start: phase 0
         h0, n0 = _heights(sm, data)
@@ -295,6 +338,9 @@ def run_collapse(run_dir) -> dict:
                 break
         if not np.all(np.isfinite(data.qpos)):
             raise RuntimeError(f"{run_dir}: the MuJoCo state is no longer finite after {k} periods (blow-up)")
+        if h > BLOWUP_HEIGHT * h0:
+            raise RuntimeError(f"{run_dir}: the staples' mean height is {h / h0:.3g} h0 after {k} periods: the "
+                               f"pile blew up (more than {BLOWUP_HEIGHT:g} h0)")
         h_rel = h * n / n0 / h0 if h0 > 0 else math.nan
         stopped = h * n / len(poses) < inp.stop_fraction * h0
         t0 = time.perf_counter()

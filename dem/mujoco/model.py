@@ -317,8 +317,10 @@ def build_mjcf(spec: ColumnSpec, poses: Poses, settings: EngineSettings, tube_he
         f'tolerance="{settings.tolerance:.12g}" integrator="Euler"/>',
         '<size memory="512M"/>',
         "<default>",
-        # staples: contype 1 / conaffinity 1; plate and tube: contype 2 / conaffinity 1 (they touch staples only)
-        f'<geom condim="3" contype="1" conaffinity="1" margin="0" solref="{solref}" solimp="{solimp}" '
+        # staples: contype 1 / conaffinity 1 + 4; plate: contype 2 / conaffinity 1; tube: contype 4 /
+        # conaffinity 0 (plate and tube touch staples only; a staple whose conaffinity loses the 4 no
+        # longer touches the tube: exempt_from_tube)
+        f'<geom condim="3" contype="1" conaffinity="5" margin="0" solref="{solref}" solimp="{solimp}" '
         f'friction="{m.friction:.12g} 0 0"/>',
         "</default>",
         "<worldbody>",
@@ -338,7 +340,7 @@ def build_mjcf(spec: ColumnSpec, poses: Poses, settings: EngineSettings, tube_he
             lines.append(
                 f'<geom name="tube{k}" type="box" size="{t / 2:.12g} {half_len:.12g} {tube_height / 2:.12g}" '
                 f'pos="{c * math.cos(a):.12g} {c * math.sin(a):.12g} {tube_height / 2:.12g}" '
-                f'euler="0 0 {a:.12g}" contype="2" priority="1" friction="{m.tube_friction:.12g} 0 0"/>')
+                f'euler="0 0 {a:.12g}" contype="4" conaffinity="0" priority="1" friction="{m.tube_friction:.12g} 0 0"/>')
     for i, (p, q) in enumerate(zip(poses.positions, poses.quaternions)):
         lines.append(f'<body name="s{i}" pos="{_f(p)}" quat="{_f(q)}"><freejoint name="s{i}"/>{inertial}{capsules}</body>')
     lines += ["</worldbody>", "</mujoco>"]
@@ -364,6 +366,13 @@ def build_model(spec: ColumnSpec, poses: Poses, settings: EngineSettings | None 
         qvel_adr=np.array(model.jnt_dofadr[jnt], int), plate_qpos=int(model.jnt_qposadr[plate_j]),
         plate_qvel=int(model.jnt_dofadr[plate_j]), staple_geoms=geoms,
         plate_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "plate"))
+
+
+def exempt_from_tube(sm: StapleModel, staples) -> None:
+    """Let the ``staples`` (indices) pass through the tube's walls: their geoms stop colliding with
+    the tube (and only with it)."""
+    for i in staples:
+        sm.model.geom_conaffinity[sm.staple_geoms[i]] = 1
 
 
 # ------------------------------------------------------------------ the plate's motion
