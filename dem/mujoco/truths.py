@@ -38,10 +38,19 @@ def truth_spec(mu: float = MU, restitution: float = RESTITUTION, lw: float = 0.4
 
 def _flat_staple(spec: ColumnSpec, settings: EngineSettings, gravity=(0.0, 0.0, -G), height: float = 0.0):
     """One staple lying flat (its plane horizontal) ``height`` above the plate; (model, data)."""
+    return _staple(spec, settings, (1.0, 0.0, 0.0, 0.0), gravity, height)
+
+
+def _staple(spec: ColumnSpec, settings: EngineSettings, quat, gravity=(0.0, 0.0, -G), height: float = 0.0):
+    """One staple turned by the unit quaternion ``quat`` (w, x, y, z) with its lowest point ``height``
+    above the plate; (model, data)."""
     import mujoco
 
-    sm = build_model(spec, Poses([[0.0, 0.0, spec.D / 2 + height]], [[1.0, 0.0, 0.0, 0.0]]), settings,
-                     gravity=gravity)
+    from ..liggghts.drop import rotation_matrix
+
+    ends = np.array([p for segment in spec.shape.segments for p in segment]) @ rotation_matrix(quat).T
+    z = spec.D / 2 + height - float(ends[:, 2].min())  # a capsule's lowest point is at one of its ends
+    sm = build_model(spec, Poses([[0.0, 0.0, z]], [list(quat)]), settings, gravity=gravity)
     return sm, mujoco.MjData(sm.model)
 
 
@@ -257,20 +266,55 @@ def takeoff(gamma: float, f: float = 30.0, periods: int = 3, spec: ColumnSpec | 
     return TakeoffTruth(gamma, f, settings.steps_per_period, periods, always, float(phase), expected)
 
 
-def _drop(spec: ColumnSpec, settings: EngineSettings, height: float) -> float:
-    """e of one flat drop from ``height`` m: vertical speeds just before the first contact and
-    just after the last."""
-    sm, data = _flat_staple(spec, settings, height=height)
-    vz = sm.qvel_adr[0] + 2
-    before = math.nan
-    for _ in range(int(round(0.2 / sm.dt))):
-        v = float(data.qvel[vz])
+@dataclass(frozen=True)
+class StapleDrop:
+    """One drop: the vertical speed (m/s) of the centre of mass just before the first contact
+    (``v_before``, < 0) and just after it (``v_after``), e = -v_after / v_before, and the kinetic
+    energy (translational + rotational) after over before; e = ke_ratio = 0 and ``left_plate``
+    False when the staple never left the plate within the drop's time."""
+
+    v_before: float
+    v_after: float
+    e: float
+    ke_ratio: float
+    left_plate: bool
+
+
+def staple_drop(spec: ColumnSpec, settings: EngineSettings, height: float, quat=(1.0, 0.0, 0.0, 0.0),
+                seconds: float = 0.2) -> StapleDrop:
+    """A staple released at rest in orientation ``quat`` with its lowest point ``height`` m above the
+    plate, for at most ``seconds``: its vertical speeds just before the first contact and just
+    after the last of that contact (the first step that ends without a contact)."""
+    sm, data = _staple(spec, settings, quat, height=height)
+    a = sm.qvel_adr[0]
+    mass, inertia = sm.mass.mass, np.asarray(sm.mass.inertia)
+
+    def kinetic():  # a free joint's angular velocity is in the body frame, as its inertia
+        v, w = data.qvel[a:a + 3], data.qvel[a + 3:a + 6]
+        return 0.5 * mass * float(v @ v) + 0.5 * float(w @ inertia @ w)
+
+    before, ke_before = math.nan, math.nan
+    for _ in range(int(round(seconds / sm.dt))):
+        v, ke = float(data.qvel[a + 2]), kinetic()
         step(sm, data, PlateDrive())
         if data.ncon and math.isnan(before):
-            before = v
+            before, ke_before = v, ke
         elif not math.isnan(before) and not data.ncon:
-            return -float(data.qvel[vz]) / before
-    return 0.0  # never left the plate
+            after = float(data.qvel[a + 2])
+            return StapleDrop(before, after, -after / before, kinetic() / ke_before, True)
+    return StapleDrop(before, math.nan, 0.0, 0.0, False)  # never left the plate
+
+
+def _drop(spec: ColumnSpec, settings: EngineSettings, height: float) -> float:
+    """e of one flat drop from ``height`` m (:func:`staple_drop`)."""
+    return staple_drop(spec, settings, height).e
+
+
+def drop_heights(height: float, phases: int, dt: float) -> tuple:
+    """``phases`` release heights (m) spread evenly over one time step's fall above ``height`` (the
+    fall's speed at ``height`` times dt), so that the contact starts at evenly spread points of a step."""
+    v_in = math.sqrt(2 * G * height)
+    return tuple(float(height + (k + 0.5) / phases * v_in * dt) for k in range(phases))
 
 
 def restitution(height: float = 0.005, phases: int = 9, spec: ColumnSpec | None = None,
@@ -281,7 +325,7 @@ def restitution(height: float = 0.005, phases: int = 9, spec: ColumnSpec | None 
     settings = settings or EngineSettings()
     dt, v_in = settings.dt(spec.f), math.sqrt(2 * G * height)
     entries = (np.arange(phases) + 0.5) / phases
-    heights = tuple(float(height + x * v_in * dt) for x in entries)
+    heights = drop_heights(height, phases, dt)
     zeta = contact_dampratio(spec.material.restitution, settings, settings.dt(spec.f))
     predicted = [scheme_restitution(zeta, settings.timeconst_steps, settings.impedance, dt, v_in, x) for x in entries]
     return RestitutionTruth(spec.material.restitution, zeta, settings.timeconst_steps, heights,
