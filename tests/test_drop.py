@@ -88,6 +88,24 @@ def test_a_sphere_dropped_on_the_plate_restitutes_the_specs_e(e):
 
 @pytest.mark.liggghts
 @needs_liggghts
+@pytest.mark.parametrize("n", [2, 3])
+def test_a_flat_chain_of_spheres_is_damped_for_the_whole_clumps_mass(n):
+    """n spheres landing together each carry M/n, but LIGGGHTS damps each contact for the clump's
+    mass M (its pair's m* is the rigid body's): the chain must restitute as one sphere whose damping
+    ratio beta = ln e / sqrt(ln^2 e + pi^2) is sqrt(n) times the spec's (the same Hertz contact,
+    sqrt(n) times the damping), which is far below the spec's e."""
+    e = 0.5
+    beta = math.sqrt(n) * math.log(e) / math.hypot(math.log(e), math.pi)
+    e_damped = math.exp(math.pi * beta / math.sqrt(1 - beta * beta))
+    chain = drop(column_spec(0.4, restitution=e, shape={"shape": "polyline", "vertices": [[0, 0], [n - 1, 0]]}),
+                 impact_speed=0.3)
+    sphere = drop(column_spec(0.4, restitution=e_damped), impact_speed=0.3, sphere=True)
+    assert chain.left_plate and chain.e == pytest.approx(sphere.e, abs=0.01)
+    assert chain.e < 0.8 * e
+
+
+@pytest.mark.liggghts
+@needs_liggghts
 def test_a_tilted_staple_lands_as_it_was_released_and_loses_energy(tmp_path):
     quat = orientations(1, 1)["random0"]
     r = drop(column_spec(0.4, restitution=0.5), quat, impact_speed=1.0, workdir=tmp_path)
