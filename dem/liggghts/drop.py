@@ -111,21 +111,24 @@ def rotation_matrix(quat) -> np.ndarray:
 
 
 def check_impact_speed(v) -> float:
+    """A drop's impact speed (m/s) as a float in [0.01, 10], or a one-line InputError."""
     if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0.01 <= v <= 10.0):
         raise InputError(f"impact_speed must be in [0.01, 10] m/s, got {v!r}")
     return float(v)
 
 
 def drop(spec: ColumnSpec, quat=(1.0, 0.0, 0.0, 0.0), impact_speed: float = 0.3, sphere: bool = False,
-         workdir=None, binary: str | None = None, timeout: float | None = None) -> DropResult:
+         workdir=None, binary: str | None = None, timeout: float | None = None,
+         template_dir: str | None = None) -> DropResult:
     """Drop one staple of ``spec`` (or, with ``sphere``, one of its clump's spheres) onto the plate
     in LIGGGHTS at ``impact_speed`` (m/s) in orientation ``quat``; the deck and its outputs go to
-    ``workdir`` (default: a temporary folder, removed afterwards)."""
+    ``workdir`` (default: a temporary folder, removed afterwards).  ``binary``, ``timeout`` and
+    ``template_dir`` as for the column's stages."""
     v = check_impact_speed(impact_speed)
     turn = rotation_matrix(quat)
     if workdir is None:
         with tempfile.TemporaryDirectory(prefix="dem-drop-") as scratch:
-            return drop(spec, quat, v, sphere, scratch, binary, timeout)
+            return drop(spec, quat, v, sphere, scratch, binary, timeout, template_dir)
     run = Path(workdir)
     run.mkdir(parents=True, exist_ok=True)
     spheres = clump_spheres(spec)
@@ -154,7 +157,7 @@ def drop(spec: ColumnSpec, quat=(1.0, 0.0, 0.0, 0.0), impact_speed: float = 0.3,
     if not sphere:
         write_clump_file(run / ctx["clump_file"], body)
     write_stl(run / ctx["plate_stl"], plate_triangles(half))
-    io.write_text(run / DROP_DECK, render("drop.lmp.j2", ctx, run=str(run)))
+    io.write_text(run / DROP_DECK, render("drop.lmp.j2", ctx, template_dir, run=str(run)))
     execute(run, DROP_DECK, binary, timeout=timeout)
     check_start(run / START, body[:1] if sphere else body, gap)
     return read_drop(run / RECORD, quat, v, gap)
