@@ -4,7 +4,8 @@
 * :func:`slide` — above it, it slides with a = g (sin theta - mu cos theta);
 * :func:`takeoff` — on a plate z = A sin(omega t) it stays in contact for Gamma < 1 and leaves
   it at the phase where sin(phi) = 1 / Gamma otherwise;
-* :func:`restitution` — the coefficient of restitution of a flat drop, against the spec's;
+* :func:`restitution` — the coefficient of restitution of a flat drop, against the spec's (each drop by
+  :func:`staple_drop`, which drops a staple in any orientation, as ``dem.liggghts.drop`` does in LIGGGHTS);
 * :func:`pile_overlaps` — the largest overlaps, over the capsule radius, of a settled pile.
 
 An incline is the plate with gravity tilted by theta about the y axis.  The u (l/w = 0.4) of the
