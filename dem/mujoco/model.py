@@ -327,7 +327,7 @@ def build_mjcf(spec: ColumnSpec, poses: Poses, settings: EngineSettings, tube_he
         f'<body name="plate" pos="0 0 0"><joint name="plate" type="slide" axis="0 0 1"/>'
         f'<inertial pos="0 0 0" mass="{plate_mass:.12g}" diaginertia="1 1 1"/>'
         f'<geom name="plate" type="box" size="{hw:.12g} {hw:.12g} {PLATE_THICKNESS / 2:.12g}" '
-        f'pos="0 0 {-PLATE_THICKNESS / 2:.12g}" contype="2" priority="1" friction="{m.wall_friction:.12g} 0 0"/>'
+        f'pos="0 0 {-PLATE_THICKNESS / 2:.12g}" contype="2" conaffinity="1" priority="1" friction="{m.wall_friction:.12g} 0 0"/>'
         "</body>",
     ]
     if tube_height > 0:
