@@ -5,7 +5,7 @@ Usage: python studies/engines/ab.py [--root STORE] [--out docs/dem-engines/ab]
 Every spec studies/engines/ab_*.toml collapses in MuJoCo the preparations of its LIGGGHTS twin (the
 same spec with ``engine = "liggghts"`` and no collapse overrides: the Delta(l/w) campaign's runs at
 that l/w).  Writes into OUT:
-- collapses.csv: every finished collapse of both engines (phase-sampled h, refitted), with its engine
+- collapses.csv: every finished collapse of both engines, once (phase-sampled h, refitted), with its engine
   and, for MuJoCo, the shares of contacts at the Coulomb limit and the overlaps at import;
 - pairs.csv: one row per fill and Gamma that both engines collapsed: t50, tau, beta, the floor, h at
   the end of the record and h0, LIGGGHTS beside MuJoCo;
@@ -108,12 +108,14 @@ def curves_figure(coll: pd.DataFrame, out: Path) -> Path:
     plt = pyplot()
     gammas = sorted(coll.gamma.unique())
     fig, axes = plt.subplots(1, len(gammas), figsize=(4.2 * len(gammas), 3.6), sharey=True, squeeze=False)
-    colours = {name: f"C{k}" for k, name in enumerate(dict.fromkeys(coll.campaign))}
+    runs = coll.drop_duplicates("run_dir").assign(
+        label=lambda t: np.where(t.engine == "liggghts", "LIGGGHTS", t.campaign))  # the twins share their runs
+    colours = {name: f"C{k}" for k, name in enumerate(dict.fromkeys(runs.label))}
     for ax, g in zip(axes[0], gammas):
-        for _, r in coll[np.isclose(coll.gamma, g)].iterrows():
+        for _, r in runs[np.isclose(runs.gamma, g)].iterrows():
             h, _ = load_collapse(r.run_path, "phase")
-            ax.plot(h.t, h.h_phase_over_h0, color=colours[r.campaign], ls=("-", "--", ":")[int(r.replica) % 3], lw=1.2,
-                    label=f"{r.campaign}, fill {int(r.replica) + 1}")
+            ax.plot(h.t, h.h_phase_over_h0, color=colours[r.label], ls=("-", "--", ":")[int(r.replica) % 3], lw=1.2,
+                    label=f"{r.label}, fill {int(r.replica) + 1}")
         ax.axhline(0.5, color="0.6", lw=0.6)
         ax.set_title(f"Γ = {g:g}")
         ax.set_xlabel("t / s")
@@ -136,7 +138,7 @@ def main(argv=None) -> int:
             raise InputError(f"--root {root}: no such store")
         coll, f = collect(root)
         out = io.ensure_writable_dir(args.out, option="--out")
-        io.write_csv(out / "collapses.csv", for_writing(coll))
+        io.write_csv(out / "collapses.csv", for_writing(coll.drop_duplicates("run_dir")))  # each run once
         io.write_csv(out / "pairs.csv", pairs(coll))
         act = activation(coll, f, by="campaign")
         io.write_csv(out / "activation.csv", act.merge(coll.groupby("campaign", sort=False).engine.first().reset_index()))
