@@ -146,7 +146,7 @@ def main(argv=None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"{len(coll)} collapses -> {out}")
+    print(f"{coll.run_dir.nunique()} collapses -> {out}")
     return 0
 
 
